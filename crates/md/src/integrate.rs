@@ -1,0 +1,70 @@
+//! Velocity Verlet (NVE) for the mobile atoms; fixed atoms neither move nor change velocity.
+//!
+//! v(t+½Δt) = v(t) + ½Δt f(t)/m;  x(t+Δt) = x(t) + Δt v(t+½Δt);  [forces];  v(t+Δt) = v(t+½Δt) + ½Δt f(t+Δt)/m.
+
+use crate::atoms::Atoms;
+use nanoindent_core::units::{BOLTZMANN_EV_PER_K, FORCE_OVER_MASS_TO_A_PER_PS2, MVV_TO_EV};
+use nanoindent_core::Vec2;
+use rayon::prelude::*;
+
+const MIN_LEN: usize = 4096;
+
+/// First half: half-kick and drift of the mobile atoms over a step `dt_ps`.
+pub fn initial_integrate(atoms: &mut Atoms, dt_ps: f64) {
+    let h = 0.5 * dt_ps * FORCE_OVER_MASS_TO_A_PER_PS2 / atoms.mass_amu;
+    atoms
+        .x
+        .par_iter_mut()
+        .with_min_len(MIN_LEN)
+        .zip(atoms.v.par_iter_mut())
+        .zip(atoms.f.par_iter())
+        .zip(atoms.fixed.par_iter())
+        .for_each(|(((x, v), f), &fixed)| {
+            if !fixed {
+                *v += *f * h;
+                *x += *v * dt_ps;
+            }
+        });
+}
+
+/// Second half: half-kick of the mobile atoms with the new forces.
+pub fn final_integrate(atoms: &mut Atoms, dt_ps: f64) {
+    let h = 0.5 * dt_ps * FORCE_OVER_MASS_TO_A_PER_PS2 / atoms.mass_amu;
+    atoms
+        .v
+        .par_iter_mut()
+        .with_min_len(MIN_LEN)
+        .zip(atoms.f.par_iter())
+        .zip(atoms.fixed.par_iter())
+        .for_each(|((v, f), &fixed)| {
+            if !fixed {
+                *v += *f * h;
+            }
+        });
+}
+
+/// Kinetic energy of the mobile atoms, eV.
+pub fn kinetic_energy(atoms: &Atoms) -> f64 {
+    let v = &atoms.v;
+    let fixed = &atoms.fixed;
+    let s = crate::parallel::deterministic_sum(atoms.len(), |i| if fixed[i] { 0.0 } else { v[i].length_squared() });
+    0.5 * atoms.mass_amu * MVV_TO_EV * s
+}
+
+/// Instantaneous temperature of the mobile atoms, K, with 2 degrees of freedom per mobile atom.
+pub fn temperature(atoms: &Atoms) -> f64 {
+    let dof = 2 * atoms.mobile_count();
+    if dof == 0 {
+        return 0.0;
+    }
+    2.0 * kinetic_energy(atoms) / (dof as f64 * BOLTZMANN_EV_PER_K)
+}
+
+/// Total momentum of the mobile atoms, amu·Å/ps.
+pub fn momentum(atoms: &Atoms) -> Vec2 {
+    let v = &atoms.v;
+    let fixed = &atoms.fixed;
+    let px = crate::parallel::deterministic_sum(atoms.len(), |i| if fixed[i] { 0.0 } else { v[i].x });
+    let py = crate::parallel::deterministic_sum(atoms.len(), |i| if fixed[i] { 0.0 } else { v[i].y });
+    Vec2::new(px, py) * atoms.mass_amu
+}

@@ -1,0 +1,24 @@
+//! `nanoindent-md`: a 2D molecular-dynamics engine for EAM metals.
+//!
+//! Atoms are held as structure-of-arrays ([`Atoms`]); neighbours come from cell lists plus half
+//! Verlet lists with a skin ([`NeighborList`]); EAM forces are computed as LAMMPS computes them
+//! ([`eam`], [`forces`]); time integration is velocity Verlet ([`integrate`]). Force and
+//! neighbour loops run on rayon threads and give bitwise the same numbers for any thread count.
+
+pub mod atoms;
+pub mod cauchy_born;
+pub mod eam;
+pub mod forces;
+pub mod integrate;
+pub mod neighbor;
+mod parallel;
+pub mod simbox;
+pub mod system;
+pub mod velocity;
+
+pub use atoms::Atoms;
+pub use eam::Eam;
+pub use forces::{EamForces, ForceOptions};
+pub use neighbor::NeighborList;
+pub use simbox::SimBox;
+pub use system::MdSystem;

@@ -1,0 +1,378 @@
+//! Cell lists and half Verlet lists with a skin, coloured in stripes for deterministic threads.
+//!
+//! Atoms are binned in square-ish cells no smaller than `cutoff + skin`; each pair closer than that
+//! is stored once (a half list), with the periodic image it was found through. The list is rebuilt
+//! when any atom has moved more than half the skin since the last build; periodic coordinates are
+//! wrapped only then, so stored image shifts stay valid between builds.
+//!
+//! **Stripe colouring.** The box is cut into horizontal stripes at least `cutoff + skin` high. A
+//! pair is owned by one of its atoms: the lower index if both lie in one stripe, otherwise the atom
+//! of the lower stripe (cyclically, for periodic y). So the owner's loop writes only to its own
+//! stripe and the next one. Even stripes are processed in parallel, then odd ones; no two threads
+//! write to the same atom, and every atom receives its contributions in the same order whatever
+//! the number of threads — the sums are bitwise reproducible.
+
+use crate::simbox::SimBox;
+use nanoindent_core::Vec2;
+use rayon::prelude::*;
+
+/// Bits of a list entry that hold the neighbour's index; the top 4 bits hold its image code.
+pub const INDEX_BITS: u32 = 28;
+const INDEX_MASK: u32 = (1 << INDEX_BITS) - 1;
+
+/// Why a neighbour list could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum NeighborError {
+    /// A periodic direction is shorter than three list cutoffs.
+    #[error("the periodic box is {length:.3} Å long in {axis}, shorter than 3 × (cutoff + skin) = {min:.3} Å")]
+    BoxTooSmall {
+        /// "x" or "y".
+        axis: &'static str,
+        /// The box length, Å.
+        length: f64,
+        /// The smallest allowed length, Å.
+        min: f64,
+    },
+    /// More atoms than a list entry can index.
+    #[error("{0} atoms exceed the neighbour-list limit of 2^28")]
+    TooManyAtoms(usize),
+}
+
+/// A half Verlet list (CSR layout) with its stripe colouring.
+#[derive(Clone, Debug, Default)]
+pub struct NeighborList {
+    /// Force cutoff, Å.
+    pub cutoff_a: f64,
+    /// Skin, Å.
+    pub skin_a: f64,
+    offsets: Vec<u32>,
+    entries: Vec<u32>,
+    shifts: [Vec2; 9],
+    stripe_offsets: Vec<u32>,
+    stripe_atoms: Vec<u32>,
+    phase_stripes: [Vec<u32>; 2],
+    x_at_build: Vec<Vec2>,
+    /// Number of builds so far.
+    pub builds: u64,
+}
+
+/// Image code of shifts (sx, sy) ∈ {−1, 0, 1}².
+#[inline]
+fn image_code(sx: i32, sy: i32) -> u32 {
+    ((sx + 1) + 3 * (sy + 1)) as u32
+}
+
+impl NeighborList {
+    /// An empty list for a force cutoff and skin (Å); call [`NeighborList::build`] before use.
+    pub fn new(cutoff_a: f64, skin_a: f64) -> Self {
+        NeighborList { cutoff_a, skin_a, ..Default::default() }
+    }
+
+    /// The list radius, cutoff + skin, Å.
+    pub fn list_radius(&self) -> f64 {
+        self.cutoff_a + self.skin_a
+    }
+
+    /// True if some atom has moved more than half the skin since the last build (or none was made).
+    pub fn needs_rebuild(&self, x: &[Vec2]) -> bool {
+        if self.x_at_build.len() != x.len() {
+            return true;
+        }
+        let limit = 0.25 * self.skin_a * self.skin_a;
+        x.par_iter().with_min_len(4096).zip(self.x_at_build.par_iter()).any(|(a, b)| (*a - *b).length_squared() > limit)
+    }
+
+    /// Wraps periodic coordinates into the box and rebuilds the list for positions `x`.
+    pub fn build(&mut self, x: &mut [Vec2], bx: &SimBox) -> Result<(), NeighborError> {
+        let n = x.len();
+        if n >= INDEX_MASK as usize {
+            return Err(NeighborError::TooManyAtoms(n));
+        }
+        let rl = self.list_radius();
+        for p in x.iter_mut() {
+            bx.wrap(p);
+        }
+        // extent of the binning region per direction
+        let (mut lo, mut hi) = (Vec2::splat(f64::MAX), Vec2::splat(f64::MIN));
+        for p in x.iter() {
+            lo = lo.min(*p);
+            hi = hi.max(*p);
+        }
+        if n == 0 {
+            lo = Vec2::ZERO;
+            hi = Vec2::ONE;
+        }
+        let mut ncell = [1usize; 2];
+        let mut origin = [0.0; 2];
+        let mut width = [1.0; 2];
+        for (d, axis) in [(0usize, "x"), (1, "y")] {
+            if bx.periodic[d] {
+                let len = bx.lengths()[d];
+                if len < 3.0 * rl {
+                    return Err(NeighborError::BoxTooSmall { axis, length: len, min: 3.0 * rl });
+                }
+                ncell[d] = (len / rl).floor() as usize;
+                origin[d] = bx.lo[d];
+                width[d] = len / ncell[d] as f64;
+            } else {
+                let len = (hi[d] - lo[d]).max(1e-9);
+                ncell[d] = ((len / rl).floor() as usize).max(1);
+                origin[d] = lo[d];
+                width[d] = (len / ncell[d] as f64).max(rl);
+            }
+        }
+        for (k, s) in self.shifts.iter_mut().enumerate() {
+            let (sx, sy) = ((k % 3) as i32 - 1, (k / 3) as i32 - 1);
+            *s = bx.image_shift(sx, sy);
+        }
+        let cell_of = |p: Vec2| -> (usize, usize) {
+            let cx = (((p.x - origin[0]) / width[0]) as isize).clamp(0, ncell[0] as isize - 1) as usize;
+            let cy = (((p.y - origin[1]) / width[1]) as isize).clamp(0, ncell[1] as isize - 1) as usize;
+            (cx, cy)
+        };
+        // counting sort of atoms into cells (atoms of a cell in increasing index)
+        let ncells = ncell[0] * ncell[1];
+        let mut cell_start = vec![0u32; ncells + 1];
+        let cells: Vec<usize> = x.iter().map(|p| {
+            let (cx, cy) = cell_of(*p);
+            cx + ncell[0] * cy
+        }).collect();
+        for &c in &cells {
+            cell_start[c + 1] += 1;
+        }
+        for c in 0..ncells {
+            cell_start[c + 1] += cell_start[c];
+        }
+        let mut fill = cell_start.clone();
+        let mut cell_atoms = vec![0u32; n];
+        for (i, &c) in cells.iter().enumerate() {
+            cell_atoms[fill[c] as usize] = i as u32;
+            fill[c] += 1;
+        }
+        // stripes: rows of cells grouped so that each stripe is at least one list radius high
+        let periodic_y = bx.periodic[1];
+        let mut nstripe = ncell[1];
+        if periodic_y {
+            if nstripe % 2 == 1 {
+                nstripe -= 1;
+            }
+            if nstripe < 4 {
+                nstripe = 1;
+            }
+        }
+        let stripe_of_row = |cy: usize| -> usize { (cy * nstripe / ncell[1]).min(nstripe - 1) };
+        let stripe: Vec<u32> = cells.iter().map(|&c| stripe_of_row(c / ncell[0]) as u32).collect();
+        let next = |s: u32| -> u32 {
+            if periodic_y { (s + 1) % nstripe as u32 } else { s + 1 }
+        };
+        // the half list, built over fixed chunks of atoms
+        const CHUNK: usize = 2048;
+        let ncell_i = [ncell[0] as isize, ncell[1] as isize];
+        let rl2 = rl * rl;
+        let pieces: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let mut counts = Vec::with_capacity(CHUNK);
+                let mut ents = Vec::with_capacity(CHUNK * 12);
+                for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                    let before = ents.len();
+                    let xi = x[i];
+                    let si = stripe[i];
+                    let ci = cells[i];
+                    let (cx, cy) = ((ci % ncell[0]) as isize, (ci / ncell[0]) as isize);
+                    for dy in -1..=1isize {
+                        let (mut ny, mut sy) = (cy + dy, 0i32);
+                        if ny < 0 || ny >= ncell_i[1] {
+                            if !bx.periodic[1] {
+                                continue;
+                            }
+                            sy = if ny < 0 { -1 } else { 1 };
+                            ny -= sy as isize * ncell_i[1];
+                        }
+                        for dx in -1..=1isize {
+                            let (mut nx, mut sx) = (cx + dx, 0i32);
+                            if nx < 0 || nx >= ncell_i[0] {
+                                if !bx.periodic[0] {
+                                    continue;
+                                }
+                                sx = if nx < 0 { -1 } else { 1 };
+                                nx -= sx as isize * ncell_i[0];
+                            }
+                            let code = image_code(sx, sy);
+                            let shift = self.shifts[code as usize];
+                            let cj = nx as usize + ncell[0] * ny as usize;
+                            for &j in &cell_atoms[cell_start[cj] as usize..cell_start[cj + 1] as usize] {
+                                let ju = j as usize;
+                                if ju == i && code == image_code(0, 0) {
+                                    continue;
+                                }
+                                let sj = stripe[ju];
+                                let owns = if nstripe == 1 || si == sj { i < ju } else { sj == next(si) };
+                                if !owns {
+                                    continue;
+                                }
+                                let d = xi - (x[ju] + shift);
+                                if d.length_squared() < rl2 {
+                                    ents.push(j | (code << INDEX_BITS));
+                                }
+                            }
+                        }
+                    }
+                    counts.push((ents.len() - before) as u32);
+                }
+                (counts, ents)
+            })
+            .collect();
+        self.offsets.clear();
+        self.offsets.reserve(n + 1);
+        self.offsets.push(0);
+        self.entries.clear();
+        for (counts, ents) in &pieces {
+            for &k in counts {
+                let last = *self.offsets.last().unwrap();
+                self.offsets.push(last + k);
+            }
+            self.entries.extend_from_slice(ents);
+        }
+        // atoms of each stripe, in increasing index
+        self.stripe_offsets = vec![0u32; nstripe + 1];
+        for &s in &stripe {
+            self.stripe_offsets[s as usize + 1] += 1;
+        }
+        for s in 0..nstripe {
+            self.stripe_offsets[s + 1] += self.stripe_offsets[s];
+        }
+        let mut fill = self.stripe_offsets.clone();
+        self.stripe_atoms = vec![0u32; n];
+        for (i, &s) in stripe.iter().enumerate() {
+            self.stripe_atoms[fill[s as usize] as usize] = i as u32;
+            fill[s as usize] += 1;
+        }
+        self.phase_stripes = [
+            (0..nstripe as u32).filter(|s| s % 2 == 0).collect(),
+            (0..nstripe as u32).filter(|s| s % 2 == 1).collect(),
+        ];
+        self.x_at_build.clear();
+        self.x_at_build.extend_from_slice(x);
+        self.builds += 1;
+        Ok(())
+    }
+
+    /// The stored neighbours of atom `i`: entries `j | image << 28`.
+    #[inline(always)]
+    pub fn entries(&self, i: usize) -> &[u32] {
+        &self.entries[self.offsets[i] as usize..self.offsets[i + 1] as usize]
+    }
+
+    /// Decodes an entry into (neighbour index, image shift to add to its position).
+    #[inline(always)]
+    pub fn decode(&self, e: u32) -> (usize, Vec2) {
+        ((e & INDEX_MASK) as usize, self.shifts[(e >> INDEX_BITS) as usize])
+    }
+
+    /// Total number of stored pairs.
+    pub fn pair_count(&self) -> usize {
+        self.entries.len()
+    }
+
+    /// Runs `work` on the atoms of every stripe: even stripes in parallel, then odd ones. Within
+    /// `work`, writes may go to the stripe's own atoms and to neighbours found in the list.
+    pub fn for_each_stripe(&self, work: impl Fn(&[u32]) + Sync) {
+        for phase in &self.phase_stripes {
+            phase.par_iter().for_each(|&s| {
+                let s = s as usize;
+                work(&self.stripe_atoms[self.stripe_offsets[s] as usize..self.stripe_offsets[s + 1] as usize]);
+            });
+        }
+    }
+
+    /// Calls `f(i, j, r_ij)` for every stored pair with |r_ij| < cutoff, where r_ij = x_i − x_j
+    /// (serial; for diagnostics and tests).
+    pub fn for_each_pair(&self, x: &[Vec2], mut f: impl FnMut(usize, usize, Vec2)) {
+        let c2 = self.cutoff_a * self.cutoff_a;
+        for i in 0..x.len() {
+            for &e in self.entries(i) {
+                let (j, shift) = self.decode(e);
+                let d = x[i] - (x[j] + shift);
+                if d.length_squared() < c2 {
+                    f(i, j, d);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nanoindent_core::TriangularLattice;
+
+    fn brute_force_pairs(x: &[Vec2], bx: &SimBox, rc: f64) -> Vec<(usize, usize)> {
+        let mut out = Vec::new();
+        for i in 0..x.len() {
+            for j in i + 1..x.len() {
+                let d = bx.minimum_image(x[i] - x[j]);
+                if d.length() < rc {
+                    out.push((i, j));
+                }
+            }
+        }
+        out
+    }
+
+    fn check(periodic: [bool; 2], nx: usize, ny: usize) {
+        let lat = TriangularLattice::new(2.5);
+        let mut x = lat.block(nx, ny);
+        // jitter deterministically
+        for (k, p) in x.iter_mut().enumerate() {
+            let a = (k as f64 * 0.7).sin() * 0.3;
+            let b = (k as f64 * 1.3).cos() * 0.3;
+            *p += Vec2::new(a, b);
+        }
+        let bx = SimBox::new(
+            Vec2::new(-0.1, -0.1),
+            Vec2::new(nx as f64 * 2.5 - 0.1, ny as f64 * lat.row_spacing() - 0.1),
+            periodic,
+        );
+        let mut nl = NeighborList::new(5.0, 1.0);
+        nl.build(&mut x, &bx).unwrap();
+        let mut got = Vec::new();
+        nl.for_each_pair(&x, |i, j, _| got.push((i.min(j), i.max(j))));
+        got.sort();
+        let n_before = got.len();
+        got.dedup();
+        assert_eq!(n_before, got.len(), "a pair was stored twice");
+        assert_eq!(got, brute_force_pairs(&x, &bx, 5.0));
+    }
+
+    #[test]
+    fn half_list_equals_brute_force_for_every_boundary_kind() {
+        check([true, false], 20, 20);
+        check([false, false], 13, 17);
+        check([true, true], 24, 40);
+        check([false, true], 11, 48);
+        check([true, true], 8, 10); // too few stripes: one stripe
+    }
+
+    #[test]
+    fn rebuild_is_requested_after_half_a_skin() {
+        let lat = TriangularLattice::new(2.5);
+        let mut x = lat.block(10, 10);
+        let bx = SimBox::new(Vec2::ZERO, Vec2::new(25.0, 10.0 * lat.row_spacing()), [true, false]);
+        let mut nl = NeighborList::new(4.0, 1.0);
+        nl.build(&mut x, &bx).unwrap();
+        assert!(!nl.needs_rebuild(&x));
+        x[17].x += 0.49;
+        assert!(!nl.needs_rebuild(&x));
+        x[17].x += 0.02;
+        assert!(nl.needs_rebuild(&x));
+    }
+
+    #[test]
+    fn too_small_periodic_box_is_an_error() {
+        let mut x = vec![Vec2::ZERO];
+        let bx = SimBox::new(Vec2::ZERO, Vec2::new(10.0, 10.0), [true, false]);
+        let e = NeighborList::new(4.0, 1.0).build(&mut x, &bx).unwrap_err().to_string();
+        assert!(e.contains("x") && e.contains("15.000"), "{e}");
+    }
+}

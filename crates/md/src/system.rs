@@ -1,0 +1,81 @@
+//! An MD system: atoms in a box with a force field and a neighbour list, advanced by velocity
+//! Verlet. One step, in order: half-kick and drift; rebuild the list if an atom moved more than
+//! half the skin; forces; post-force hook (contact, coupling); half-kick.
+
+use crate::atoms::Atoms;
+use crate::eam::Eam;
+use crate::forces::{EamForces, ForceOptions};
+use crate::integrate::{final_integrate, initial_integrate};
+use crate::neighbor::{NeighborError, NeighborList};
+use crate::simbox::SimBox;
+
+/// Atoms, box, EAM force field and neighbour list, with the time step.
+#[derive(Clone, Debug)]
+pub struct MdSystem {
+    /// The atoms.
+    pub atoms: Atoms,
+    /// The box.
+    pub bx: SimBox,
+    /// The force field.
+    pub forces: EamForces,
+    /// The neighbour list.
+    pub nlist: NeighborList,
+    /// Time step, ps.
+    pub dt_ps: f64,
+    /// What force evaluations fill in.
+    pub options: ForceOptions,
+    /// Potential energy after the last force evaluation, eV.
+    pub potential_energy: f64,
+    /// Steps taken.
+    pub step: u64,
+}
+
+impl MdSystem {
+    /// A system ready to step: builds the list and evaluates the initial forces.
+    pub fn new(atoms: Atoms, bx: SimBox, eam: Eam, skin_a: f64, dt_ps: f64) -> Result<Self, NeighborError> {
+        let nlist = NeighborList::new(eam.cutoff_a, skin_a);
+        let mut s = MdSystem {
+            atoms,
+            bx,
+            forces: EamForces::new(eam),
+            nlist,
+            dt_ps,
+            options: ForceOptions::default(),
+            potential_energy: 0.0,
+            step: 0,
+        };
+        s.nlist.build(&mut s.atoms.x, &s.bx)?;
+        s.compute_forces();
+        Ok(s)
+    }
+
+    /// Re-evaluates forces for the current positions (rebuilding the list if needed).
+    pub fn compute_forces(&mut self) {
+        self.potential_energy = self.forces.compute(&mut self.atoms, &self.nlist, self.options);
+    }
+
+    /// Rebuilds the neighbour list if any atom moved more than half the skin.
+    pub fn update_neighbors(&mut self) -> Result<bool, NeighborError> {
+        if self.nlist.needs_rebuild(&self.atoms.x) {
+            self.nlist.build(&mut self.atoms.x, &self.bx)?;
+            return Ok(true);
+        }
+        Ok(false)
+    }
+
+    /// One velocity-Verlet step with a hook called after the force evaluation.
+    pub fn step_with(&mut self, post_force: impl FnOnce(&mut Atoms, &mut f64)) -> Result<(), NeighborError> {
+        initial_integrate(&mut self.atoms, self.dt_ps);
+        self.update_neighbors()?;
+        self.compute_forces();
+        post_force(&mut self.atoms, &mut self.potential_energy);
+        final_integrate(&mut self.atoms, self.dt_ps);
+        self.step += 1;
+        Ok(())
+    }
+
+    /// One plain NVE step.
+    pub fn step(&mut self) -> Result<(), NeighborError> {
+        self.step_with(|_, _| {})
+    }
+}
