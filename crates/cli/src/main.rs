@@ -1,1 +1,54 @@
-fn main(){}
+//! `nanoindent`: concurrent multiscale simulation of nanoindentation (MD + DD + GIMP).
+
+mod commands;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// Command line of `nanoindent`.
+#[derive(Parser, Debug)]
+#[command(name = "nanoindent", version, about = "Concurrent multiscale (MD + DD + GIMP) simulation of nanoindentation")]
+struct Cli {
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long, global = true)]
+    threads: Option<usize>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Print the relaxed 2D triangular lattice of a potential (r0, energy, C11, C12, C66) as JSON.
+    Lattice(commands::lattice::Args),
+    /// Compute EAM forces and energies of an extended XYZ configuration.
+    Forces(commands::forces::Args),
+    /// Write a potential's tables as a LAMMPS setfl file (e.g. the built-in Cu for a LAMMPS run).
+    Potential(commands::potential::Args),
+    /// Benchmarks.
+    #[command(subcommand)]
+    Bench(commands::bench::Bench),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    if let Some(t) = cli.threads {
+        if t == 0 {
+            eprintln!("error: --threads must be at least 1");
+            return ExitCode::from(2);
+        }
+        rayon::ThreadPoolBuilder::new().num_threads(t).build_global().expect("thread pool is set once");
+    }
+    let result = match cli.command {
+        Command::Lattice(a) => commands::lattice::run(a),
+        Command::Forces(a) => commands::forces::run(a),
+        Command::Potential(a) => commands::potential::run(a),
+        Command::Bench(b) => commands::bench::run(b),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
