@@ -1,39 +1,75 @@
 //! EAM energies, forces and per-atom virials over a half neighbour list, as LAMMPS `pair_style
 //! eam` computes them: densities, then F'(ρ), then pair forces
 //! f_ij = −[F'(ρ_i) f'(r) + F'(ρ_j) f'(r) + φ'(r)] r̂_ij.
+//!
+//! Each pair's distance and spline terms are computed once, in the density pass, and kept per pair
+//! (f'(r)/r, φ'(r)/r) for the force pass, which then needs neither square roots, divisions nor
+//! table look-ups. Both passes are branch-free: list pairs beyond the cutoff get zero terms.
 
 use crate::atoms::Atoms;
 use crate::eam::Eam;
 use crate::neighbor::NeighborList;
 use crate::parallel::{deterministic_sum, SharedMut};
-use nanoindent_core::Sym2;
+use nanoindent_core::{Sym2, Vec2};
 use rayon::prelude::*;
 
-/// What a force evaluation fills in besides forces and per-atom energies.
-#[derive(Clone, Copy, Debug, Default)]
+/// What a force evaluation fills in besides forces and the total energy.
+#[derive(Clone, Copy, Debug)]
 pub struct ForceOptions {
+    /// Fill `Atoms::energy` (per-atom potential energy, eV).
+    pub per_atom_energy: bool,
     /// Fill `Atoms::virial` (per-atom virial stress × area, eV).
     pub per_atom_virial: bool,
 }
 
-/// The EAM force field with its per-atom scratch arrays (densities, embedding derivatives).
+impl Default for ForceOptions {
+    /// Forces and the total energy only.
+    fn default() -> Self {
+        ForceOptions { per_atom_energy: false, per_atom_virial: false }
+    }
+}
+
+/// Spline terms of one list pair, zero beyond the cutoff.
+#[derive(Clone, Copy, Debug, Default)]
+struct PairTerms {
+    /// f'(r)/r, 1/Å².
+    rhop_over_r: f64,
+    /// φ'(r)/r, eV/Å².
+    phip_over_r: f64,
+}
+
+/// The EAM force field with its per-atom and per-pair scratch arrays.
 #[derive(Clone, Debug)]
 pub struct EamForces {
     /// The potential.
     pub eam: Eam,
-    /// Host electron density per atom (scratch, kept for diagnostics).
+    /// Host electron density per atom (kept for diagnostics).
     pub rho: Vec<f64>,
     /// Embedding derivative F'(ρ_i) per atom.
     pub fp: Vec<f64>,
+    pairs: Vec<PairTerms>,
+    stripe_pair_energy: Vec<f64>,
+    /// Wall time spent so far in the density, embedding and force passes, s.
+    pub pass_seconds: [f64; 3],
 }
+
+/// Neighbours handled together, so that square roots and divisions run on packed registers.
+const BATCH: usize = 16;
 
 impl EamForces {
     /// A force field for `eam`.
     pub fn new(eam: Eam) -> Self {
-        EamForces { eam, rho: Vec::new(), fp: Vec::new() }
+        EamForces {
+            eam,
+            rho: Vec::new(),
+            fp: Vec::new(),
+            pairs: Vec::new(),
+            stripe_pair_energy: Vec::new(),
+            pass_seconds: [0.0; 3],
+        }
     }
 
-    /// Computes forces, per-atom energies (and virials if asked) of `atoms` with the list `nl`
+    /// Computes forces (and per-atom energies and virials if asked) of `atoms` with the list `nl`
     /// (built for these positions); returns the total potential energy, eV.
     pub fn compute(&mut self, atoms: &mut Atoms, nl: &NeighborList, opts: ForceOptions) -> f64 {
         let n = atoms.len();
@@ -42,34 +78,86 @@ impl EamForces {
         self.rho.clear();
         self.rho.resize(n, 0.0);
         self.fp.resize(n, 0.0);
+        self.pairs.resize(nl.pair_count(), PairTerms::default());
+        self.stripe_pair_energy.clear();
+        self.stripe_pair_energy.resize(nl.stripe_count(), 0.0);
+        let want_energy = opts.per_atom_energy;
+        atoms.energy.clear();
+        atoms.energy.resize(n, 0.0);
         let x = &atoms.x;
+        let t0 = std::time::Instant::now();
 
-        // 1. densities
+        // 1. densities, pair energies, and the spline terms of every pair
         let rho = SharedMut::new(&mut self.rho);
-        nl.for_each_stripe(|stripe| {
+        let pairs = SharedMut::new(&mut self.pairs);
+        let e_out = SharedMut::new(&mut atoms.energy);
+        let stripe_e = SharedMut::new(&mut self.stripe_pair_energy);
+        nl.for_each_stripe(|s, stripe| {
+            let mut rsq = [0.0f64; BATCH];
+            let mut r = [0.0f64; BATCH];
+            let mut recip = [0.0f64; BATCH];
+            let mut js = [0usize; BATCH];
+            let mut pair_energy = 0.0;
             for &i in stripe {
                 let i = i as usize;
                 let xi = x[i];
                 let mut rho_i = 0.0;
-                for &e in nl.entries(i) {
-                    let (j, shift) = nl.decode(e);
-                    let d = xi - (x[j] + shift);
-                    let rsq = d.length_squared();
-                    if rsq < cutsq {
-                        let f = eam.density(rsq.sqrt());
+                let mut e_i = 0.0;
+                let range = nl.entry_range(i);
+                for (c, chunk) in nl.entries(i).chunks(BATCH).enumerate() {
+                    let m = chunk.len();
+                    for (k, &e) in chunk.iter().enumerate() {
+                        let (j, shift) = nl.decode(e);
+                        js[k] = j;
+                        rsq[k] = (xi - (x[j] + shift)).length_squared();
+                    }
+                    // an even count, so that the roots pair up in 2-wide registers
+                    let m2 = (m + 1) & !1;
+                    if m2 > m {
+                        rsq[m] = 1.0;
+                    }
+                    for k in 0..m2 {
+                        r[k] = rsq[k].sqrt();
+                        recip[k] = 1.0 / r[k];
+                    }
+                    for k in 0..m {
+                        // Branch-free cutoff: list pairs beyond it (common at the third shell,
+                        // which sits at the Cu_u3 cutoff) contribute zero.
+                        let inside = f64::from(u8::from(rsq[k] < cutsq));
+                        let (f, rhop, phi, phip) = eam.pair_all(r[k], recip[k]);
+                        let f = f * inside;
+                        let phi = phi * inside;
                         rho_i += f;
-                        // SAFETY: j is in i's stripe or the next; stripes of one colour are
-                        // two apart, so no other thread touches j now (see neighbor.rs).
-                        unsafe { *rho.get(j) += f };
+                        pair_energy += phi;
+                        let j = js[k];
+                        // SAFETY: j is in i's stripe or the next; stripes of one colour are two
+                        // apart, so no other thread touches j now (see neighbor.rs). The pair slot
+                        // belongs to i alone.
+                        unsafe {
+                            *rho.get(j) += f;
+                            if want_energy {
+                                *e_out.get(j) += 0.5 * phi;
+                            }
+                            *pairs.get(range.start + c * BATCH + k) =
+                                PairTerms { rhop_over_r: rhop * recip[k] * inside, phip_over_r: phip * recip[k] * inside };
+                        }
+                        e_i += 0.5 * phi;
                     }
                 }
                 // SAFETY: i belongs to this stripe, processed by this thread only.
-                unsafe { *rho.get(i) += rho_i };
+                unsafe {
+                    *rho.get(i) += rho_i;
+                    if want_energy {
+                        *e_out.get(i) += e_i;
+                    }
+                }
             }
+            // SAFETY: slot s belongs to this stripe.
+            unsafe { *stripe_e.get(s) = pair_energy };
         });
+        let t1 = std::time::Instant::now();
 
         // 2. embedding energies and derivatives
-        atoms.energy.resize(n, 0.0);
         self.fp
             .par_iter_mut()
             .with_min_len(4096)
@@ -78,8 +166,9 @@ impl EamForces {
             .for_each(|((fp, e), &r)| {
                 let (fe, d) = eam.embed(r);
                 *fp = d;
-                *e = fe;
+                *e += fe;
             });
+        let t2 = std::time::Instant::now();
 
         // 3. pair forces
         let want_virial = opts.per_atom_virial;
@@ -87,55 +176,54 @@ impl EamForces {
             atoms.virial.clear();
             atoms.virial.resize(n, Sym2::ZERO);
         }
-        atoms.f.iter_mut().for_each(|f| *f = nanoindent_core::Vec2::ZERO);
+        atoms.f.iter_mut().for_each(|f| *f = Vec2::ZERO);
         let f_out = SharedMut::new(&mut atoms.f);
-        let e_out = SharedMut::new(&mut atoms.energy);
         let v_out = SharedMut::new(&mut atoms.virial);
         let fp = &self.fp;
-        nl.for_each_stripe(|stripe| {
+        let pairs = &self.pairs;
+        nl.for_each_stripe(|_, stripe| {
             for &i in stripe {
                 let i = i as usize;
                 let xi = x[i];
                 let fpi = fp[i];
-                let mut fi = nanoindent_core::Vec2::ZERO;
-                let mut ei = 0.0;
+                let mut fi = Vec2::ZERO;
                 let mut vi = Sym2::ZERO;
-                for &e in nl.entries(i) {
+                let terms = &pairs[nl.entry_range(i)];
+                for (&e, t) in nl.entries(i).iter().zip(terms) {
                     let (j, shift) = nl.decode(e);
                     let d = xi - (x[j] + shift);
-                    let rsq = d.length_squared();
-                    if rsq < cutsq {
-                        let r = rsq.sqrt();
-                        let (rhop, phi, phip) = eam.pair_terms(r);
-                        let psip = fpi * rhop + fp[j] * rhop + phip;
-                        let fpair = -psip / r;
-                        let fij = d * fpair;
-                        fi += fij;
-                        ei += 0.5 * phi;
-                        // SAFETY: as for the densities: j is written by this thread only.
-                        unsafe {
-                            *f_out.get(j) -= fij;
-                            *e_out.get(j) += 0.5 * phi;
-                        }
-                        if want_virial {
-                            let w = Sym2::new(d.x * d.x, d.y * d.y, d.x * d.y) * (0.5 * fpair);
-                            vi += w;
-                            // SAFETY: as above.
-                            unsafe { *v_out.get(j) += w };
-                        }
+                    let fpair = -((fpi + fp[j]) * t.rhop_over_r + t.phip_over_r);
+                    let fij = d * fpair;
+                    fi += fij;
+                    // SAFETY: as for the densities: j is written by this thread only.
+                    unsafe { *f_out.get(j) -= fij };
+                    if want_virial {
+                        let w = Sym2::new(d.x * d.x, d.y * d.y, d.x * d.y) * (0.5 * fpair);
+                        vi += w;
+                        // SAFETY: as above.
+                        unsafe { *v_out.get(j) += w };
                     }
                 }
                 // SAFETY: i belongs to this stripe.
                 unsafe {
                     *f_out.get(i) += fi;
-                    *e_out.get(i) += ei;
                     if want_virial {
                         *v_out.get(i) += vi;
                     }
                 }
             }
         });
+        let t3 = std::time::Instant::now();
+        self.pass_seconds[0] += (t1 - t0).as_secs_f64();
+        self.pass_seconds[1] += (t2 - t1).as_secs_f64();
+        self.pass_seconds[2] += (t3 - t2).as_secs_f64();
         let energy = &atoms.energy;
-        deterministic_sum(n, |i| energy[i])
+        let embedding = if want_energy {
+            // per-atom energies hold both parts; sum them directly
+            return deterministic_sum(n, |i| energy[i]);
+        } else {
+            deterministic_sum(n, |i| energy[i])
+        };
+        embedding + self.stripe_pair_energy.iter().sum::<f64>()
     }
 }

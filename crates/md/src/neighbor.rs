@@ -264,6 +264,12 @@ impl NeighborList {
         &self.entries[self.offsets[i] as usize..self.offsets[i + 1] as usize]
     }
 
+    /// Position of atom `i`'s entries in the flat entry array (for per-pair scratch arrays).
+    #[inline(always)]
+    pub fn entry_range(&self, i: usize) -> std::ops::Range<usize> {
+        self.offsets[i] as usize..self.offsets[i + 1] as usize
+    }
+
     /// Decodes an entry into (neighbour index, image shift to add to its position).
     #[inline(always)]
     pub fn decode(&self, e: u32) -> (usize, Vec2) {
@@ -275,13 +281,19 @@ impl NeighborList {
         self.entries.len()
     }
 
-    /// Runs `work` on the atoms of every stripe: even stripes in parallel, then odd ones. Within
-    /// `work`, writes may go to the stripe's own atoms and to neighbours found in the list.
-    pub fn for_each_stripe(&self, work: impl Fn(&[u32]) + Sync) {
+    /// Number of stripes.
+    pub fn stripe_count(&self) -> usize {
+        self.stripe_offsets.len().saturating_sub(1)
+    }
+
+    /// Runs `work(s, atoms)` on the atoms of every stripe s: even stripes in parallel, then odd
+    /// ones. Within `work`, writes may go to the stripe's own atoms and to neighbours found in the
+    /// list (and to slot s of per-stripe arrays).
+    pub fn for_each_stripe(&self, work: impl Fn(usize, &[u32]) + Sync) {
         for phase in &self.phase_stripes {
             phase.par_iter().for_each(|&s| {
                 let s = s as usize;
-                work(&self.stripe_atoms[self.stripe_offsets[s] as usize..self.stripe_offsets[s + 1] as usize]);
+                work(s, &self.stripe_atoms[self.stripe_offsets[s] as usize..self.stripe_offsets[s + 1] as usize]);
             });
         }
     }

@@ -67,7 +67,7 @@ pub fn evaluate(eam: Eam, mut atoms: Atoms, bx: SimBox) -> Result<(f64, Atoms)> 
     let mut nl = NeighborList::new(eam.cutoff_a, 0.5);
     nl.build(&mut atoms.x, &bx)?;
     let mut ff = EamForces::new(eam);
-    let e = ff.compute(&mut atoms, &nl, ForceOptions { per_atom_virial: true });
+    let e = ff.compute(&mut atoms, &nl, ForceOptions { per_atom_energy: true, per_atom_virial: true });
     atoms.x = original;
     Ok((e, atoms))
 }

@@ -15,6 +15,7 @@ pub mod zjw04;
 
 pub use setfl::SetflData;
 use spline::Coeffs;
+use nanoindent_core::Vec2;
 use std::path::Path;
 
 /// The name of the built-in potential.
@@ -48,21 +49,17 @@ pub enum PotentialError {
     Unknown(String),
 }
 
-/// One r-grid interval: the density spline f(r) and the r·φ(r) spline (z2 in LAMMPS) side by side,
-/// so that one force-loop lookup touches two adjacent cache lines.
+/// One r-grid interval of the density spline f(r) and the r·φ(r) spline (z2 in LAMMPS), packed in
+/// pairs — lane x holds f, lane y holds r·φ — so that one Horner evaluation on 2-wide registers
+/// gives both, with the same operations per lane as LAMMPS's scalar code.
 #[derive(Clone, Copy, Debug, Default)]
 #[repr(C, align(64))]
 struct RInterval {
-    /// Value coefficients of f(r): c3, c4, c5, c6.
-    rho: [f64; 4],
-    /// Derivative coefficients of f(r): c0, c1, c2.
-    rho_d: [f64; 3],
-    _pad0: f64,
-    /// Derivative coefficients of r·φ(r): c0, c1, c2.
-    z2_d: [f64; 3],
-    /// Value coefficients of r·φ(r): c3, c4, c5, c6.
-    z2: [f64; 4],
-    _pad1: f64,
+    /// Value coefficients c3, c4, c5, c6 of (f, r·φ).
+    val: [Vec2; 4],
+    /// Derivative coefficients c0, c1, c2 of (f, r·φ).
+    der: [Vec2; 3],
+    _pad: Vec2,
 }
 
 /// Tabulated single-element EAM on uniform grids, in LAMMPS's layout and units (eV, Å).
@@ -145,10 +142,8 @@ impl Eam {
             .iter()
             .zip(&zs)
             .map(|(a, b)| RInterval {
-                rho: [a[3], a[4], a[5], a[6]],
-                rho_d: [a[0], a[1], a[2]],
-                z2_d: [b[0], b[1], b[2]],
-                z2: [b[3], b[4], b[5], b[6]],
+                val: [3, 4, 5, 6].map(|k| Vec2::new(a[k], b[k])),
+                der: [0, 1, 2].map(|k| Vec2::new(a[k], b[k])),
                 ..Default::default()
             })
             .collect();
@@ -177,8 +172,9 @@ impl Eam {
     #[inline(always)]
     pub fn density(&self, r: f64) -> f64 {
         let (m, p) = spline::locate_r(r, self.rdr, self.nr);
-        let c = &self.r_table[m].rho;
-        ((c[0] * p + c[1]) * p + c[2]) * p + c[3]
+        // SAFETY: locate_r returns m ≤ nr − 2 < r_table.len().
+        let c = unsafe { &self.r_table.get_unchecked(m).val };
+        ((c[0].x * p + c[1].x) * p + c[2].x) * p + c[3].x
     }
 
     /// Embedding energy F(ρ) (eV) and its derivative F'(ρ), with LAMMPS's linear extension above
@@ -199,15 +195,25 @@ impl Eam {
     /// LAMMPS computes them (φ = z2/r, φ' = z2'/r − φ/r).
     #[inline(always)]
     pub fn pair_terms(&self, r: f64) -> (f64, f64, f64) {
+        let (_, rhop, phi, phip) = self.pair_all(r, 1.0 / r);
+        (rhop, phi, phip)
+    }
+
+    /// All pair terms at distance `r` with `recip` = 1/r: (f(r), f'(r), φ(r), φ'(r)), from one
+    /// table look-up.
+    #[inline(always)]
+    pub fn pair_all(&self, r: f64, recip: f64) -> (f64, f64, f64, f64) {
         let (m, p) = spline::locate_r(r, self.rdr, self.nr);
-        let t = &self.r_table[m];
-        let rhop = (t.rho_d[0] * p + t.rho_d[1]) * p + t.rho_d[2];
-        let z2p = (t.z2_d[0] * p + t.z2_d[1]) * p + t.z2_d[2];
-        let z2 = ((t.z2[0] * p + t.z2[1]) * p + t.z2[2]) * p + t.z2[3];
-        let recip = 1.0 / r;
+        // SAFETY: locate_r returns m ≤ nr − 2 < r_table.len().
+        let t = unsafe { self.r_table.get_unchecked(m) };
+        let pv = Vec2::splat(p);
+        let v = ((t.val[0] * pv + t.val[1]) * pv + t.val[2]) * pv + t.val[3];
+        let d = (t.der[0] * pv + t.der[1]) * pv + t.der[2];
+        let (f, z2) = (v.x, v.y);
+        let (rhop, z2p) = (d.x, d.y);
         let phi = z2 * recip;
         let phip = z2p * recip - phi * recip;
-        (rhop, phi, phip)
+        (f, rhop, phi, phip)
     }
 
     /// Density derivative f'(r) at distance `r` (Å).
