@@ -31,19 +31,29 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    if let Some(t) = cli.threads {
-        if t == 0 {
+    let threads = match cli.threads {
+        Some(0) => {
             eprintln!("error: --threads must be at least 1");
             return ExitCode::from(2);
         }
-        rayon::ThreadPoolBuilder::new().num_threads(t).build_global().expect("thread pool is set once");
-    }
-    let result = match cli.command {
+        Some(t) => t,
+        None => std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
+    };
+    // The whole command runs inside the pool, so that parallel loops start on a worker thread
+    // (no hand-over from the main thread at every loop).
+    let pool = match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("error: cannot start {threads} threads: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    let result = pool.install(|| match cli.command {
         Command::Lattice(a) => commands::lattice::run(a),
         Command::Forces(a) => commands::forces::run(a),
         Command::Potential(a) => commands::potential::run(a),
         Command::Bench(b) => commands::bench::run(b),
-    };
+    });
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -106,20 +106,23 @@ impl EamForces {
                 let range = nl.entry_range(i);
                 for (c, chunk) in nl.entries(i).chunks(BATCH).enumerate() {
                     let m = chunk.len();
-                    for (k, &e) in chunk.iter().enumerate() {
+                    for ((&e, j_slot), rsq_slot) in chunk.iter().zip(js.iter_mut()).zip(rsq.iter_mut()) {
                         let (j, shift) = nl.decode(e);
-                        js[k] = j;
-                        rsq[k] = (xi - (x[j] + shift)).length_squared();
+                        *j_slot = j;
+                        // SAFETY: list entries index atoms (checked when the list was built).
+                        let xj = unsafe { *x.get_unchecked(j) };
+                        *rsq_slot = (xi - (xj + shift)).length_squared();
                     }
                     // an even count, so that the roots pair up in 2-wide registers
                     let m2 = (m + 1) & !1;
                     if m2 > m {
                         rsq[m] = 1.0;
                     }
-                    for k in 0..m2 {
-                        r[k] = rsq[k].sqrt();
-                        recip[k] = 1.0 / r[k];
+                    for ((&q, rr), rc) in rsq[..m2].iter().zip(r.iter_mut()).zip(recip.iter_mut()) {
+                        *rr = q.sqrt();
+                        *rc = 1.0 / *rr;
                     }
+                    let slots = &range.start + c * BATCH;
                     for k in 0..m {
                         // Branch-free cutoff: list pairs beyond it (common at the third shell,
                         // which sits at the Cu_u3 cutoff) contribute zero.
@@ -129,7 +132,9 @@ impl EamForces {
                         let phi = phi * inside;
                         rho_i += f;
                         pair_energy += phi;
+                        e_i += 0.5 * phi;
                         let j = js[k];
+                        let terms = PairTerms { rhop_over_r: rhop * recip[k] * inside, phip_over_r: phip * recip[k] * inside };
                         // SAFETY: j is in i's stripe or the next; stripes of one colour are two
                         // apart, so no other thread touches j now (see neighbor.rs). The pair slot
                         // belongs to i alone.
@@ -138,10 +143,8 @@ impl EamForces {
                             if want_energy {
                                 *e_out.get(j) += 0.5 * phi;
                             }
-                            *pairs.get(range.start + c * BATCH + k) =
-                                PairTerms { rhop_over_r: rhop * recip[k] * inside, phip_over_r: phip * recip[k] * inside };
+                            *pairs.get(slots + k) = terms;
                         }
-                        e_i += 0.5 * phi;
                     }
                 }
                 // SAFETY: i belongs to this stripe, processed by this thread only.
@@ -191,8 +194,10 @@ impl EamForces {
                 let terms = &pairs[nl.entry_range(i)];
                 for (&e, t) in nl.entries(i).iter().zip(terms) {
                     let (j, shift) = nl.decode(e);
-                    let d = xi - (x[j] + shift);
-                    let fpair = -((fpi + fp[j]) * t.rhop_over_r + t.phip_over_r);
+                    // SAFETY: list entries index atoms (checked when the list was built).
+                    let (xj, fpj) = unsafe { (*x.get_unchecked(j), *fp.get_unchecked(j)) };
+                    let d = xi - (xj + shift);
+                    let fpair = -((fpi + fpj) * t.rhop_over_r + t.phip_over_r);
                     let fij = d * fpair;
                     fi += fij;
                     // SAFETY: as for the densities: j is written by this thread only.

@@ -206,11 +206,7 @@ impl Eam {
         let (m, p) = spline::locate_r(r, self.rdr, self.nr);
         // SAFETY: locate_r returns m ≤ nr − 2 < r_table.len().
         let t = unsafe { self.r_table.get_unchecked(m) };
-        let pv = Vec2::splat(p);
-        let v = ((t.val[0] * pv + t.val[1]) * pv + t.val[2]) * pv + t.val[3];
-        let d = (t.der[0] * pv + t.der[1]) * pv + t.der[2];
-        let (f, z2) = (v.x, v.y);
-        let (rhop, z2p) = (d.x, d.y);
+        let (f, z2, rhop, z2p) = horner_pairs(t, p);
         let phi = z2 * recip;
         let phip = z2p * recip - phi * recip;
         (f, rhop, phi, phip)
@@ -224,6 +220,39 @@ impl Eam {
     /// Pair energy φ(r), eV.
     pub fn pair_energy(&self, r: f64) -> f64 {
         self.pair_terms(r).1
+    }
+}
+
+/// Evaluates the (f, r·φ) value and derivative cubics of one interval at `p`: returns
+/// (f, r·φ, f', (r·φ)'). Each lane performs exactly the scalar operations of LAMMPS's Horner
+/// form, so the results are the same bits; on x86-64 the two lanes share SSE2 registers.
+#[inline(always)]
+fn horner_pairs(t: &RInterval, p: f64) -> (f64, f64, f64, f64) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::*;
+        // SAFETY: SSE2 is in the x86-64 baseline; `RInterval` is 64-byte aligned and its Vec2
+        // fields are two adjacent f64, so the aligned 16-byte loads are in bounds and aligned.
+        unsafe {
+            let ld = |v: &Vec2| _mm_load_pd(v as *const Vec2 as *const f64);
+            let pv = _mm_set1_pd(p);
+            let mut v = _mm_add_pd(_mm_mul_pd(ld(&t.val[0]), pv), ld(&t.val[1]));
+            v = _mm_add_pd(_mm_mul_pd(v, pv), ld(&t.val[2]));
+            v = _mm_add_pd(_mm_mul_pd(v, pv), ld(&t.val[3]));
+            let mut d = _mm_add_pd(_mm_mul_pd(ld(&t.der[0]), pv), ld(&t.der[1]));
+            d = _mm_add_pd(_mm_mul_pd(d, pv), ld(&t.der[2]));
+            let mut out = [0.0f64; 4];
+            _mm_storeu_pd(out.as_mut_ptr(), v);
+            _mm_storeu_pd(out.as_mut_ptr().add(2), d);
+            (out[0], out[1], out[2], out[3])
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let pv = Vec2::splat(p);
+        let v = ((t.val[0] * pv + t.val[1]) * pv + t.val[2]) * pv + t.val[3];
+        let d = (t.der[0] * pv + t.der[1]) * pv + t.der[2];
+        (v.x, v.y, d.x, d.y)
     }
 }
 
