@@ -53,8 +53,55 @@ pub struct EamForces {
     pub pass_seconds: [f64; 3],
 }
 
-/// Neighbours handled together, so that square roots and divisions run on packed registers.
-const BATCH: usize = 16;
+/// Most list entries of one atom handled as one unit (more are split into several units).
+const CAP: usize = 32;
+
+/// Distances, roots and reciprocals of one atom's list entries (up to [`CAP`]).
+struct Prepared {
+    /// Atom.
+    i: usize,
+    /// Index of the first entry in the flat list (and in the per-pair arrays).
+    slot0: usize,
+    /// Number of entries.
+    n: usize,
+    js: [u32; CAP],
+    rsq: [f64; CAP],
+    r: [f64; CAP],
+    recip: [f64; CAP],
+}
+
+impl Default for Prepared {
+    fn default() -> Self {
+        Prepared { i: 0, slot0: 0, n: 0, js: [0; CAP], rsq: [1.0; CAP], r: [1.0; CAP], recip: [1.0; CAP] }
+    }
+}
+
+impl Prepared {
+    /// Fills the unit (atom `i`, entries `chunk` starting at flat index `slot0`).
+    #[inline(always)]
+    fn prepare(&mut self, (i, slot0, chunk): (usize, usize, &[u32]), x: &[Vec2], nl: &NeighborList) {
+        self.i = i;
+        self.slot0 = slot0;
+        self.n = chunk.len();
+        let xi = x[i];
+        for ((&e, j_slot), rsq_slot) in chunk.iter().zip(self.js.iter_mut()).zip(self.rsq.iter_mut()) {
+            let (j, shift) = nl.decode(e);
+            *j_slot = j as u32;
+            // SAFETY: list entries index atoms (checked when the list was built).
+            let xj = unsafe { *x.get_unchecked(j) };
+            *rsq_slot = (xi - (xj + shift)).length_squared();
+        }
+        // an even count, so that the roots pair up in 2-wide registers
+        let m2 = (self.n + 1) & !1;
+        if m2 > self.n {
+            self.rsq[self.n] = 1.0;
+        }
+        for ((&q, rr), rc) in self.rsq[..m2].iter().zip(self.r.iter_mut()).zip(self.recip.iter_mut()) {
+            *rr = q.sqrt();
+            *rc = 1.0 / *rr;
+        }
+    }
+}
 
 impl EamForces {
     /// A force field for `eam`.
@@ -93,67 +140,64 @@ impl EamForces {
         let e_out = SharedMut::new(&mut atoms.energy);
         let stripe_e = SharedMut::new(&mut self.stripe_pair_energy);
         nl.for_each_stripe(|s, stripe| {
-            let mut rsq = [0.0f64; BATCH];
-            let mut r = [0.0f64; BATCH];
-            let mut recip = [0.0f64; BATCH];
-            let mut js = [0usize; BATCH];
-            let mut pair_energy = 0.0;
-            for &i in stripe {
+            // Software pipeline: the distances, roots and reciprocals of the next atom are
+            // computed before the spline work of the current one, so that the slow divider
+            // overlaps with table look-ups instead of stalling them.
+            let mut buf_a = Prepared::default();
+            let mut buf_b = Prepared::default();
+            let (mut cur, mut next) = (&mut buf_a, &mut buf_b);
+            let mut units = stripe.iter().flat_map(|&i| {
                 let i = i as usize;
-                let xi = x[i];
-                let mut rho_i = 0.0;
-                let mut e_i = 0.0;
-                let range = nl.entry_range(i);
-                for (c, chunk) in nl.entries(i).chunks(BATCH).enumerate() {
-                    let m = chunk.len();
-                    for ((&e, j_slot), rsq_slot) in chunk.iter().zip(js.iter_mut()).zip(rsq.iter_mut()) {
-                        let (j, shift) = nl.decode(e);
-                        *j_slot = j;
-                        // SAFETY: list entries index atoms (checked when the list was built).
-                        let xj = unsafe { *x.get_unchecked(j) };
-                        *rsq_slot = (xi - (xj + shift)).length_squared();
+                let start = nl.entry_range(i).start;
+                nl.entries(i).chunks(CAP).enumerate().map(move |(c, chunk)| (i, start + c * CAP, chunk))
+            });
+            let mut pair_energy = 0.0;
+            let Some(first) = units.next() else { return };
+            cur.prepare(first, x, nl);
+            loop {
+                let more = match units.next() {
+                    Some(u) => {
+                        next.prepare(u, x, nl);
+                        true
                     }
-                    // an even count, so that the roots pair up in 2-wide registers
-                    let m2 = (m + 1) & !1;
-                    if m2 > m {
-                        rsq[m] = 1.0;
-                    }
-                    for ((&q, rr), rc) in rsq[..m2].iter().zip(r.iter_mut()).zip(recip.iter_mut()) {
-                        *rr = q.sqrt();
-                        *rc = 1.0 / *rr;
-                    }
-                    let slots = &range.start + c * BATCH;
-                    for k in 0..m {
-                        // Branch-free cutoff: list pairs beyond it (common at the third shell,
-                        // which sits at the Cu_u3 cutoff) contribute zero.
-                        let inside = f64::from(u8::from(rsq[k] < cutsq));
-                        let (f, rhop, phi, phip) = eam.pair_all(r[k], recip[k]);
-                        let f = f * inside;
-                        let phi = phi * inside;
-                        rho_i += f;
-                        pair_energy += phi;
-                        e_i += 0.5 * phi;
-                        let j = js[k];
-                        let terms = PairTerms { rhop_over_r: rhop * recip[k] * inside, phip_over_r: phip * recip[k] * inside };
-                        // SAFETY: j is in i's stripe or the next; stripes of one colour are two
-                        // apart, so no other thread touches j now (see neighbor.rs). The pair slot
-                        // belongs to i alone.
-                        unsafe {
-                            *rho.get(j) += f;
-                            if want_energy {
-                                *e_out.get(j) += 0.5 * phi;
-                            }
-                            *pairs.get(slots + k) = terms;
+                    None => false,
+                };
+                let (mut rho_i, mut e_i) = (0.0, 0.0);
+                for k in 0..cur.n {
+                    // Branch-free cutoff: list pairs beyond it (common at the third shell,
+                    // which sits at the Cu_u3 cutoff) contribute zero.
+                    let inside = f64::from(u8::from(cur.rsq[k] < cutsq));
+                    let recip = cur.recip[k];
+                    let (f, rhop, phi, phip) = eam.pair_all(cur.r[k], recip);
+                    let f = f * inside;
+                    let phi = phi * inside;
+                    rho_i += f;
+                    pair_energy += phi;
+                    e_i += 0.5 * phi;
+                    let j = cur.js[k] as usize;
+                    let terms = PairTerms { rhop_over_r: rhop * recip * inside, phip_over_r: phip * recip * inside };
+                    // SAFETY: j is in i's stripe or the next; stripes of one colour are two apart,
+                    // so no other thread touches j now (see neighbor.rs). The pair slot belongs
+                    // to i alone.
+                    unsafe {
+                        *rho.get(j) += f;
+                        if want_energy {
+                            *e_out.get(j) += 0.5 * phi;
                         }
+                        *pairs.get(cur.slot0 + k) = terms;
                     }
                 }
                 // SAFETY: i belongs to this stripe, processed by this thread only.
                 unsafe {
-                    *rho.get(i) += rho_i;
+                    *rho.get(cur.i) += rho_i;
                     if want_energy {
-                        *e_out.get(i) += e_i;
+                        *e_out.get(cur.i) += e_i;
                     }
                 }
+                if !more {
+                    break;
+                }
+                std::mem::swap(&mut cur, &mut next);
             }
             // SAFETY: slot s belongs to this stripe.
             unsafe { *stripe_e.get(s) = pair_energy };
