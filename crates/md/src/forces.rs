@@ -162,8 +162,9 @@ impl EamForces {
                     }
                     None => false,
                 };
-                let (mut rho_i, mut e_i) = (0.0, 0.0);
-                for k in 0..cur.n {
+                let mut rho_i = 0.0;
+                let mut e_i = 0.0;
+                for k in 0..cur.n.min(CAP) {
                     // Branch-free cutoff: list pairs beyond it (common at the third shell,
                     // which sits at the Cu_u3 cutoff) contribute zero.
                     let inside = f64::from(u8::from(cur.rsq[k] < cutsq));
@@ -173,7 +174,9 @@ impl EamForces {
                     let phi = phi * inside;
                     rho_i += f;
                     pair_energy += phi;
-                    e_i += 0.5 * phi;
+                    if want_energy {
+                        e_i += 0.5 * phi;
+                    }
                     let j = cur.js[k] as usize;
                     let terms = PairTerms { rhop_over_r: rhop * recip * inside, phip_over_r: phip * recip * inside };
                     // SAFETY: j is in i's stripe or the next; stripes of one colour are two apart,
@@ -204,16 +207,18 @@ impl EamForces {
         });
         let t1 = std::time::Instant::now();
 
-        // 2. embedding energies and derivatives
+        // 2. embedding energies and derivatives (and forces zeroed for the pair pass)
         self.fp
             .par_iter_mut()
             .with_min_len(4096)
             .zip(atoms.energy.par_iter_mut())
             .zip(self.rho.par_iter())
-            .for_each(|((fp, e), &r)| {
+            .zip(atoms.f.par_iter_mut())
+            .for_each(|(((fp, e), &r), f)| {
                 let (fe, d) = eam.embed(r);
                 *fp = d;
                 *e += fe;
+                *f = Vec2::ZERO;
             });
         let t2 = std::time::Instant::now();
 
@@ -223,7 +228,6 @@ impl EamForces {
             atoms.virial.clear();
             atoms.virial.resize(n, Sym2::ZERO);
         }
-        atoms.f.iter_mut().for_each(|f| *f = Vec2::ZERO);
         let f_out = SharedMut::new(&mut atoms.f);
         let v_out = SharedMut::new(&mut atoms.virial);
         let fp = &self.fp;

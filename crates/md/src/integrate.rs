@@ -11,7 +11,14 @@ const MIN_LEN: usize = 4096;
 
 /// First half: half-kick and drift of the mobile atoms over a step `dt_ps`.
 pub fn initial_integrate(atoms: &mut Atoms, dt_ps: f64) {
+    initial_integrate_tracking(atoms, dt_ps, &[]);
+}
+
+/// As [`initial_integrate`], and also returns the largest squared displacement (Å²) of any atom
+/// from `reference` (positions at the last neighbour-list build; empty: not tracked, returns 0).
+pub fn initial_integrate_tracking(atoms: &mut Atoms, dt_ps: f64, reference: &[Vec2]) -> f64 {
     let h = 0.5 * dt_ps * FORCE_OVER_MASS_TO_A_PER_PS2 / atoms.mass_amu;
+    let track = reference.len() == atoms.x.len();
     atoms
         .x
         .par_iter_mut()
@@ -19,12 +26,15 @@ pub fn initial_integrate(atoms: &mut Atoms, dt_ps: f64) {
         .zip(atoms.v.par_iter_mut())
         .zip(atoms.f.par_iter())
         .zip(atoms.fixed.par_iter())
-        .for_each(|(((x, v), f), &fixed)| {
+        .enumerate()
+        .map(|(k, (((x, v), f), &fixed))| {
             if !fixed {
                 *v += *f * h;
                 *x += *v * dt_ps;
             }
-        });
+            if track { (*x - reference[k]).length_squared() } else { 0.0 }
+        })
+        .reduce(|| 0.0, f64::max)
 }
 
 /// Second half: half-kick of the mobile atoms with the new forces.

@@ -73,6 +73,16 @@ impl NeighborList {
         self.cutoff_a + self.skin_a
     }
 
+    /// Positions at the last build (empty before the first).
+    pub fn positions_at_build(&self) -> &[Vec2] {
+        &self.x_at_build
+    }
+
+    /// True if a largest squared displacement `max_sq` (Å²) since the last build exceeds half the skin.
+    pub fn exceeds_half_skin(&self, max_sq: f64) -> bool {
+        max_sq > 0.25 * self.skin_a * self.skin_a
+    }
+
     /// True if some atom has moved more than half the skin since the last build (or none was made).
     pub fn needs_rebuild(&self, x: &[Vec2]) -> bool {
         if self.x_at_build.len() != x.len() {

@@ -5,7 +5,7 @@
 use crate::atoms::Atoms;
 use crate::eam::Eam;
 use crate::forces::{EamForces, ForceOptions};
-use crate::integrate::{final_integrate, initial_integrate};
+use crate::integrate::{final_integrate, initial_integrate_tracking};
 use crate::neighbor::{NeighborError, NeighborList};
 use crate::simbox::SimBox;
 
@@ -65,8 +65,10 @@ impl MdSystem {
 
     /// One velocity-Verlet step with a hook called after the force evaluation.
     pub fn step_with(&mut self, post_force: impl FnOnce(&mut Atoms, &mut f64)) -> Result<(), NeighborError> {
-        initial_integrate(&mut self.atoms, self.dt_ps);
-        self.update_neighbors()?;
+        let max_sq = initial_integrate_tracking(&mut self.atoms, self.dt_ps, self.nlist.positions_at_build());
+        if self.nlist.positions_at_build().len() != self.atoms.len() || self.nlist.exceeds_half_skin(max_sq) {
+            self.nlist.build(&mut self.atoms.x, &self.bx)?;
+        }
         self.compute_forces();
         post_force(&mut self.atoms, &mut self.potential_energy);
         final_integrate(&mut self.atoms, self.dt_ps);

@@ -57,12 +57,15 @@ pub fn derivative(c: &Coeffs, p: f64) -> f64 {
 #[inline(always)]
 pub fn locate_r(x: f64, rdelta: f64, n: usize) -> (usize, f64) {
     let p = x * rdelta + 1.0;
-    // min(int p, n−1) computed as int(min(p, n−1)): the same for p ≥ 1 (x ≥ 0), branch-free, and
-    // NaN-safe (a NaN p becomes 1, an in-range index).
-    let clamped = p.max(1.0).min((n - 1) as f64);
-    // SAFETY: `clamped` is finite and in [1, n−1], so the conversion is exact truncation.
+    // min(int p, n−1) computed as int(min(p, n−1)), the same for x ≥ 0. The comparison forms
+    // compile to `minsd`/`maxsd`, and a NaN or negative x still lands on an in-range index.
+    let last = (n - 1) as f64;
+    let clamped = if p < last { p } else { last };
+    let clamped = if clamped > 1.0 { clamped } else { 1.0 };
+    // SAFETY: `clamped` is finite and in [1, n−1], so this is exact truncation.
     let m = unsafe { clamped.to_int_unchecked::<i64>() };
-    let frac = (p - m as f64).min(1.0);
+    let frac = p - m as f64;
+    let frac = if frac < 1.0 { frac } else { 1.0 };
     ((m - 1) as usize, frac)
 }
 
