@@ -3,8 +3,8 @@
 //! v(t+½Δt) = v(t) + ½Δt f(t)/m;  x(t+Δt) = x(t) + Δt v(t+½Δt);  [forces];  v(t+Δt) = v(t+½Δt) + ½Δt f(t+Δt)/m.
 
 use crate::atoms::Atoms;
-use nanoindent_core::units::{BOLTZMANN_EV_PER_K, FORCE_OVER_MASS_TO_A_PER_PS2, MVV_TO_EV};
 use nanoindent_core::Vec2;
+use nanoindent_core::units::{BOLTZMANN_EV_PER_K, FORCE_OVER_MASS_TO_A_PER_PS2, MVV_TO_EV};
 use rayon::prelude::*;
 
 const MIN_LEN: usize = 4096;
@@ -32,7 +32,11 @@ pub fn initial_integrate_tracking(atoms: &mut Atoms, dt_ps: f64, reference: &[Ve
                 *v += *f * h;
                 *x += *v * dt_ps;
             }
-            if track { (*x - reference[k]).length_squared() } else { 0.0 }
+            if track {
+                (*x - reference[k]).length_squared()
+            } else {
+                0.0
+            }
         })
         .reduce(|| 0.0, f64::max)
 }
@@ -57,7 +61,9 @@ pub fn final_integrate(atoms: &mut Atoms, dt_ps: f64) {
 pub fn kinetic_energy(atoms: &Atoms) -> f64 {
     let v = &atoms.v;
     let fixed = &atoms.fixed;
-    let s = crate::parallel::deterministic_sum(atoms.len(), |i| if fixed[i] { 0.0 } else { v[i].length_squared() });
+    let s = crate::parallel::deterministic_sum(atoms.len(), |i| {
+        if fixed[i] { 0.0 } else { v[i].length_squared() }
+    });
     0.5 * atoms.mass_amu * MVV_TO_EV * s
 }
 
@@ -74,7 +80,9 @@ pub fn temperature(atoms: &Atoms) -> f64 {
 pub fn momentum(atoms: &Atoms) -> Vec2 {
     let v = &atoms.v;
     let fixed = &atoms.fixed;
-    let px = crate::parallel::deterministic_sum(atoms.len(), |i| if fixed[i] { 0.0 } else { v[i].x });
-    let py = crate::parallel::deterministic_sum(atoms.len(), |i| if fixed[i] { 0.0 } else { v[i].y });
+    let px =
+        crate::parallel::deterministic_sum(atoms.len(), |i| if fixed[i] { 0.0 } else { v[i].x });
+    let py =
+        crate::parallel::deterministic_sum(atoms.len(), |i| if fixed[i] { 0.0 } else { v[i].y });
     Vec2::new(px, py) * atoms.mass_amu
 }

@@ -2,9 +2,9 @@
 
 use crate::atoms::Atoms;
 use crate::integrate::{momentum, temperature};
+use nanoindent_core::Vec2;
 use nanoindent_core::rng::Stream;
 use nanoindent_core::units::{BOLTZMANN_EV_PER_K, MVV_TO_EV};
-use nanoindent_core::Vec2;
 
 /// Gives the mobile atoms Maxwell–Boltzmann velocities at `temperature_k` (K): each component drawn
 /// from N(0, k_B T/m) with the random stream of (`seed`, atom id), so the result depends neither on

@@ -1,8 +1,8 @@
 //! The relaxed 2D lattice of each potential against the Cauchy–Born values of physics.md §5.2.
 
 mod common;
-use nanoindent_md::cauchy_born::lattice_properties;
 use nanoindent_md::Eam;
+use nanoindent_md::cauchy_born::lattice_properties;
 
 fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs()

@@ -1,8 +1,8 @@
 //! `nanoindent bench md`: NVE speed on a periodic crystal, one JSON line.
 
-use anyhow::{bail, Result};
-use nanoindent_core::units::FS_TO_PS;
+use anyhow::{Result, bail};
 use nanoindent_core::Vec2;
+use nanoindent_core::units::FS_TO_PS;
 use nanoindent_md::cauchy_born::lattice_properties;
 use nanoindent_md::velocity::create_velocities;
 use nanoindent_md::{Atoms, Eam, MdSystem, SimBox};
@@ -45,11 +45,19 @@ pub struct MdArgs {
 pub fn run(b: Bench) -> Result<()> {
     let Bench::Md(a) = b;
     if a.ny % 2 != 0 || a.nx == 0 || a.ny == 0 {
-        bail!("--ny must be even and --nx, --ny positive (a periodic triangular crystal), got nx = {}, ny = {}", a.nx, a.ny);
+        bail!(
+            "--ny must be even and --nx, --ny positive (a periodic triangular crystal), got nx = {}, ny = {}",
+            a.nx,
+            a.ny
+        );
     }
     let eam = Eam::load(&a.potential)?;
     let lat = lattice_properties(&eam).lattice();
-    let bx = SimBox::new(Vec2::ZERO, Vec2::new(a.nx as f64 * lat.r0_a, a.ny as f64 * lat.row_spacing()), [true, true]);
+    let bx = SimBox::new(
+        Vec2::ZERO,
+        Vec2::new(a.nx as f64 * lat.r0_a, a.ny as f64 * lat.row_spacing()),
+        [true, true],
+    );
     let mut atoms = Atoms::new(lat.block(a.nx, a.ny), eam.mass_amu);
     create_velocities(&mut atoms, 300.0, a.seed);
     let mut sys = MdSystem::new(atoms, bx, eam, a.skin_a, a.timestep_fs * FS_TO_PS)?;

@@ -1,6 +1,6 @@
 //! `nanoindent forces`: EAM forces and energies of an extended XYZ configuration.
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result, bail};
 use nanoindent_core::Vec2;
 use nanoindent_md::{Atoms, Eam, EamForces, ForceOptions, NeighborList, SimBox};
 use std::path::PathBuf;
@@ -23,21 +23,29 @@ pub struct Args {
 pub fn run(a: Args) -> Result<()> {
     let eam = Eam::load(&a.potential)?;
     let frame = nanoindent_io::xyz::read(&a.input)?;
-    let (atoms, bx) = atoms_from_frame(&frame, eam.mass_amu).with_context(|| format!("in {}", a.input.display()))?;
+    let (atoms, bx) = atoms_from_frame(&frame, eam.mass_amu)
+        .with_context(|| format!("in {}", a.input.display()))?;
     let (energy, atoms) = evaluate(eam, atoms, bx)?;
     let forces: Vec<[f64; 3]> = atoms.f.iter().map(|f| [f.x, f.y, 0.0]).collect();
     let text = nanoindent_io::xyz::to_text_with_forces(&frame, &forces, &atoms.energy, energy);
-    nanoindent_io::write_atomic(&a.output, text.as_bytes()).with_context(|| format!("writing {}", a.output.display()))?;
+    nanoindent_io::write_atomic(&a.output, text.as_bytes())
+        .with_context(|| format!("writing {}", a.output.display()))?;
     println!("{energy:.10}");
     Ok(())
 }
 
 /// Atoms and box of an extended XYZ frame: x, y of every atom; a periodic direction needs its cell
 /// vector along that axis.
-pub fn atoms_from_frame(frame: &nanoindent_io::xyz::XyzFrame, mass_amu: f64) -> Result<(Atoms, SimBox)> {
+pub fn atoms_from_frame(
+    frame: &nanoindent_io::xyz::XyzFrame,
+    mass_amu: f64,
+) -> Result<(Atoms, SimBox)> {
     let x: Vec<Vec2> = frame.pos.iter().map(|p| Vec2::new(p[0], p[1])).collect();
     if let Some(s) = frame.species.iter().find(|s| **s != frame.species[0]) {
-        bail!("one species is supported, found {} and {s}", frame.species[0]);
+        bail!(
+            "one species is supported, found {} and {s}",
+            frame.species[0]
+        );
     }
     let periodic = [frame.pbc[0], frame.pbc[1]];
     let (lo, hi) = match frame.lattice {
@@ -45,7 +53,10 @@ pub fn atoms_from_frame(frame: &nanoindent_io::xyz::XyzFrame, mass_amu: f64) -> 
             for (d, axis) in [(0usize, "a"), (1, "b")] {
                 let other = l[d][1 - d];
                 if periodic[d] && other.abs() > 1e-12 {
-                    bail!("periodic cell vector {axis} must lie along {} (orthogonal cells only)", if d == 0 { "x" } else { "y" });
+                    bail!(
+                        "periodic cell vector {axis} must lie along {} (orthogonal cells only)",
+                        if d == 0 { "x" } else { "y" }
+                    );
                 }
             }
             let o = Vec2::new(frame.origin[0], frame.origin[1]);
@@ -67,7 +78,14 @@ pub fn evaluate(eam: Eam, mut atoms: Atoms, bx: SimBox) -> Result<(f64, Atoms)> 
     let mut nl = NeighborList::new(eam.cutoff_a, 0.5);
     nl.build(&mut atoms.x, &bx)?;
     let mut ff = EamForces::new(eam);
-    let e = ff.compute(&mut atoms, &nl, ForceOptions { per_atom_energy: true, per_atom_virial: true });
+    let e = ff.compute(
+        &mut atoms,
+        &nl,
+        ForceOptions {
+            per_atom_energy: true,
+            per_atom_virial: true,
+        },
+    );
     atoms.x = original;
     Ok((e, atoms))
 }

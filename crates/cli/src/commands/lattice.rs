@@ -2,8 +2,8 @@
 
 use anyhow::Result;
 use nanoindent_core::units::EV_PER_A2_TO_N_PER_M;
-use nanoindent_md::cauchy_born::lattice_properties;
 use nanoindent_md::Eam;
+use nanoindent_md::cauchy_born::lattice_properties;
 
 /// Arguments of `lattice`.
 #[derive(clap::Args, Debug)]

@@ -88,10 +88,12 @@ mod tests {
         // The 5-point slope is exact for polynomials up to degree 4 and the Hermite cubic is exact
         // for cubics, so a cubic table is reproduced (values and slopes) away from the ends.
         let d = 0.1;
-        let f: Vec<f64> = (0..40).map(|k| {
-            let x = k as f64 * d;
-            x * x * x - 2.0 * x + 1.0
-        }).collect();
+        let f: Vec<f64> = (0..40)
+            .map(|k| {
+                let x = k as f64 * d;
+                x * x * x - 2.0 * x + 1.0
+            })
+            .collect();
         let s = interpolate(&f, d);
         for &x in &[0.55, 1.234, 2.5, 3.1] {
             let (m, p) = locate_r(x, 1.0 / d, f.len());
@@ -104,7 +106,9 @@ mod tests {
     #[test]
     fn values_and_slopes_are_continuous_at_nodes() {
         let d = 0.05;
-        let f: Vec<f64> = (0..50).map(|k| (k as f64 * d).sin() * (-(k as f64) * d).exp()).collect();
+        let f: Vec<f64> = (0..50)
+            .map(|k| (k as f64 * d).sin() * (-(k as f64) * d).exp())
+            .collect();
         let s = interpolate(&f, d);
         for m in 0..48 {
             assert!((value(&s[m], 1.0) - value(&s[m + 1], 0.0)).abs() < 1e-14);
