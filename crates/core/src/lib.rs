@@ -5,9 +5,13 @@
 //! make runs reproducible for any thread or process count.
 
 pub mod geometry;
+pub mod indenter;
 pub mod lattice;
 pub mod rng;
+pub mod stages;
 pub mod units;
 
 pub use geometry::{Mat2, Sym2, Vec2};
+pub use indenter::Shape;
 pub use lattice::{SlipSystem, TriangularLattice};
+pub use stages::{Motion, Stage, StageEnd};
