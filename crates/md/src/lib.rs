@@ -7,13 +7,17 @@
 
 pub mod atoms;
 pub mod cauchy_born;
+pub mod centro;
+pub mod contact;
 pub mod eam;
 pub mod forces;
 pub mod integrate;
+pub mod minimize;
 pub mod neighbor;
 mod parallel;
 pub mod simbox;
 pub mod system;
+pub mod thermostat;
 pub mod velocity;
 
 pub use atoms::Atoms;
@@ -21,4 +25,4 @@ pub use eam::Eam;
 pub use forces::{EamForces, ForceOptions};
 pub use neighbor::NeighborList;
 pub use simbox::SimBox;
-pub use system::MdSystem;
+pub use system::{MdSystem, NoHooks, StepHooks};

@@ -71,11 +71,11 @@ impl MdSystem {
         Ok(false)
     }
 
-    /// One velocity-Verlet step with a hook called after the force evaluation.
-    pub fn step_with(
-        &mut self,
-        post_force: impl FnOnce(&mut Atoms, &mut f64),
-    ) -> Result<(), NeighborError> {
+    /// One velocity-Verlet step with hooks: `hooks.pre_kick` before the first half-kick (the
+    /// forces of the current positions are in `atoms.f`), `hooks.post_force` after the force
+    /// evaluation at the new positions.
+    pub fn step_with(&mut self, hooks: &mut impl StepHooks) -> Result<(), NeighborError> {
+        hooks.pre_kick(&mut self.atoms, self.dt_ps, self.step);
         let max_sq = initial_integrate_tracking(
             &mut self.atoms,
             self.dt_ps,
@@ -87,7 +87,7 @@ impl MdSystem {
             self.nlist.build(&mut self.atoms.x, &self.bx)?;
         }
         self.compute_forces();
-        post_force(&mut self.atoms, &mut self.potential_energy);
+        self.potential_energy += hooks.post_force(&mut self.atoms, self.dt_ps, self.step + 1);
         final_integrate(&mut self.atoms, self.dt_ps);
         self.step += 1;
         Ok(())
@@ -95,6 +95,30 @@ impl MdSystem {
 
     /// One plain NVE step.
     pub fn step(&mut self) -> Result<(), NeighborError> {
-        self.step_with(|_, _| {})
+        self.step_with(&mut NoHooks)
+    }
+}
+
+/// What a caller adds to a velocity-Verlet step (contact, thermostats, coupling).
+pub trait StepHooks {
+    /// Before the first half-kick of the step that starts at step number `step`; `atoms.f` holds
+    /// the forces of the current positions and may be changed for this half-kick.
+    fn pre_kick(&mut self, _atoms: &mut Atoms, _dt_ps: f64, _step: u64) {}
+    /// After the interatomic forces at the new positions (step number `step`) are computed;
+    /// may add forces. Returns potential energy it adds (eV).
+    fn post_force(&mut self, _atoms: &mut Atoms, _dt_ps: f64, _step: u64) -> f64 {
+        0.0
+    }
+}
+
+/// No hooks: plain NVE.
+pub struct NoHooks;
+
+impl StepHooks for NoHooks {}
+
+impl MdSystem {
+    /// Total energy, eV: potential (with hook energies of the last step) plus kinetic.
+    pub fn total_energy(&self) -> f64 {
+        self.potential_energy + crate::integrate::kinetic_energy(&self.atoms)
     }
 }
