@@ -130,6 +130,39 @@ pub fn read(path: &std::path::Path) -> Result<Vec<DumpFrame>, FormatError> {
     parse(&file, &text)
 }
 
+/// Appends LAMMPS `dump custom` frames to a file (OVITO reads them as a trajectory).
+pub struct DumpWriter {
+    out: std::io::BufWriter<std::fs::File>,
+}
+
+impl DumpWriter {
+    /// Creates the file.
+    pub fn create(path: &std::path::Path) -> std::io::Result<Self> {
+        Ok(DumpWriter { out: std::io::BufWriter::new(std::fs::File::create(path)?) })
+    }
+
+    /// Writes one frame: box bounds with boundary flags (e.g. "pp", "ss"), column names and rows
+    /// whose first two columns (id, type) are written as integers. Flushed at the end.
+    pub fn frame(&mut self, timestep: u64, bounds: [(f64, f64); 3], boundary: [&str; 3], columns: &[&str], rows: &[Vec<f64>]) -> std::io::Result<()> {
+        use std::io::Write;
+        let o = &mut self.out;
+        writeln!(o, "ITEM: TIMESTEP\n{timestep}\nITEM: NUMBER OF ATOMS\n{}", rows.len())?;
+        writeln!(o, "ITEM: BOX BOUNDS {} {} {}", boundary[0], boundary[1], boundary[2])?;
+        for (lo, hi) in bounds {
+            writeln!(o, "{lo} {hi}")?;
+        }
+        writeln!(o, "ITEM: ATOMS {}", columns.join(" "))?;
+        for r in rows {
+            write!(o, "{} {}", r[0] as i64, r[1] as i64)?;
+            for v in &r[2..] {
+                write!(o, " {v:.6}")?;
+            }
+            writeln!(o)?;
+        }
+        o.flush()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -142,5 +175,20 @@ mod tests {
         assert_eq!(f.boundary[1], "ss");
         assert_eq!(f.column("fx").unwrap(), vec![0.5, -0.5]);
         assert_eq!(f.bounds[0], (0.0, 10.0));
+    }
+
+    #[test]
+    fn written_frames_read_back() {
+        let p = std::env::temp_dir().join(format!("dump-{}.lammpstrj", std::process::id()));
+        let mut w = DumpWriter::create(&p).unwrap();
+        let rows = vec![vec![1.0, 1.0, 0.5, 1.5, 0.0], vec![2.0, 1.0, 2.5, 3.5, 0.0]];
+        for step in [0, 10] {
+            w.frame(step, [(0.0, 4.0), (0.0, 5.0), (-0.5, 0.5)], ["pp", "ss", "pp"], &["id", "type", "x", "y", "z"], &rows).unwrap();
+        }
+        let frames = read(&p).unwrap();
+        assert_eq!(frames.len(), 2);
+        assert_eq!(frames[1].timestep, 10);
+        assert_eq!(frames[1].column("y").unwrap(), vec![1.5, 3.5]);
+        std::fs::remove_file(&p).ok();
     }
 }

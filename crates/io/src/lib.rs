@@ -1,7 +1,10 @@
 //! `nanoindent-io`: the file formats `nanoindent` reads and writes. It knows plain arrays, not the
-//! physics: extended XYZ ([`xyz`]) and LAMMPS text dumps ([`lammps_dump`]).
+//! physics: extended XYZ ([`xyz`]), LAMMPS text dumps ([`lammps_dump`]), CSV tables ([`csv`])
+//! and line plots ([`plot`]).
 
+pub mod csv;
 pub mod lammps_dump;
+pub mod plot;
 pub mod xyz;
 
 /// Why a file could not be read.

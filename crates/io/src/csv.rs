@@ -1,0 +1,40 @@
+//! Comma-separated tables written row by row and flushed, so that a crash loses at most the rows
+//! of the last interval.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::Path;
+
+/// A CSV file with a fixed header.
+pub struct CsvWriter {
+    out: BufWriter<File>,
+    columns: usize,
+}
+
+impl CsvWriter {
+    /// Creates `path` with the header `columns`.
+    pub fn create(path: &Path, columns: &[&str]) -> std::io::Result<Self> {
+        let mut out = BufWriter::new(File::create(path)?);
+        writeln!(out, "{}", columns.join(","))?;
+        Ok(CsvWriter { out, columns: columns.len() })
+    }
+
+    /// Appends one row of numbers (full precision, shortest round-trip form).
+    pub fn row(&mut self, values: &[f64]) -> std::io::Result<()> {
+        debug_assert_eq!(values.len(), self.columns);
+        let mut first = true;
+        for v in values {
+            if !first {
+                self.out.write_all(b",")?;
+            }
+            first = false;
+            write!(self.out, "{v}")?;
+        }
+        self.out.write_all(b"\n")
+    }
+
+    /// Pushes buffered rows to the file.
+    pub fn flush(&mut self) -> std::io::Result<()> {
+        self.out.flush()
+    }
+}
