@@ -1,6 +1,9 @@
 //! `nanoindent`: concurrent multiscale simulation of nanoindentation (MD + DD + GIMP).
 
 mod commands;
+mod config;
+mod indent;
+mod model;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -28,6 +31,10 @@ enum Command {
     Forces(commands::forces::Args),
     /// Write a potential's tables as a LAMMPS setfl file (e.g. the built-in Cu for a LAMMPS run).
     Potential(commands::potential::Args),
+    /// Run a scenario (the embedded default without CONFIG).
+    Run(commands::run::RunArgs),
+    /// Validate a scenario and print the derived model without running it.
+    Check(commands::run::CheckArgs),
     /// Benchmarks.
     #[command(subcommand)]
     Bench(commands::bench::Bench),
@@ -59,6 +66,8 @@ fn main() -> ExitCode {
         Command::Forces(a) => commands::forces::run(a),
         Command::Potential(a) => commands::potential::run(a),
         Command::Bench(b) => commands::bench::run(b),
+        Command::Run(a) => commands::run::run(a),
+        Command::Check(a) => commands::run::check(a),
     });
     match result {
         Ok(()) => ExitCode::SUCCESS,

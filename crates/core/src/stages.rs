@@ -77,11 +77,10 @@ impl Motion {
                     }
                     let t_needed = remaining / v;
                     if t_needed <= left * (1.0 + 1e-12) {
+                        // a step that reaches a depth target ends there (keeps targets exact);
+                        // the next stage starts with the next step
                         self.depth_a = target;
-                        left -= t_needed.min(left);
                         self.next_stage();
-                        // the rest of the step belongs to the next stage, but a step that hits a
-                        // target ends there (keeps depth targets exact)
                         left = 0.0;
                     } else {
                         self.depth_a += v * left;

@@ -4,3 +4,4 @@ pub mod bench;
 pub mod forces;
 pub mod lattice;
 pub mod potential;
+pub mod run;

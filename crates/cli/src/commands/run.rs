@@ -1,0 +1,260 @@
+//! `nanoindent run [CONFIG] [--out DIR] [--set key=value]…` and `nanoindent check CONFIG`.
+
+use crate::config::Config;
+use crate::indent::{first_load_drop, step};
+use crate::model::{build, MdModel};
+use anyhow::{bail, Context, Result};
+use nanoindent_core::units::{EV_PER_A2_TO_N_PER_M, EV_PER_A_TO_NN};
+use nanoindent_io::csv::CsvWriter;
+use nanoindent_io::lammps_dump::DumpWriter;
+use nanoindent_md::centro::centro_symmetry;
+use nanoindent_md::contact::ForceContact;
+use nanoindent_md::integrate::{kinetic_energy, temperature};
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// The embedded default scenario (`scenarios/default.toml`).
+pub const DEFAULT_SCENARIO: &str = include_str!("../../../../scenarios/default.toml");
+
+/// Arguments of `run`.
+#[derive(clap::Args, Debug)]
+pub struct RunArgs {
+    /// Scenario file (TOML); without it the embedded default scenario runs.
+    pub config: Option<PathBuf>,
+    /// Output folder (must not exist or be empty); default `output.dir` of the config.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Override a config key, e.g. --set indenter.radius_nm=7.2 (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+}
+
+/// Arguments of `check`.
+#[derive(clap::Args, Debug)]
+pub struct CheckArgs {
+    /// Scenario file (TOML).
+    pub config: PathBuf,
+    /// Override a config key (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+}
+
+/// Reads a scenario (or the default one) with overrides.
+pub fn read_config(path: Option<&Path>, sets: &[String]) -> Result<Config> {
+    match path {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
+            Config::parse(&p.display().to_string(), &text, sets)
+        }
+        None => Config::parse("the default scenario (scenarios/default.toml)", DEFAULT_SCENARIO, sets),
+    }
+}
+
+/// `check`: validates and prints the derived model as JSON.
+pub fn check(a: CheckArgs) -> Result<()> {
+    let cfg = read_config(Some(&a.config), &a.sets)?;
+    let (_, derived) = build(&cfg)?;
+    println!("{}", serde_json::to_string_pretty(&derived)?);
+    Ok(())
+}
+
+/// The output folder: an explicit one must be new or empty; the config's default gets a numbered
+/// suffix if taken, so that no earlier run is overwritten.
+fn output_dir(explicit: Option<&Path>, from_config: &str) -> Result<PathBuf> {
+    let empty_or_missing = |p: &Path| !p.exists() || p.read_dir().map(|mut d| d.next().is_none()).unwrap_or(false);
+    if let Some(p) = explicit {
+        if !empty_or_missing(p) {
+            bail!("--out {}: the folder exists and is not empty; a run never overwrites an earlier one (choose another --out)", p.display());
+        }
+        return Ok(p.to_path_buf());
+    }
+    let base = PathBuf::from(from_config);
+    if empty_or_missing(&base) {
+        return Ok(base);
+    }
+    for k in 2..10_000 {
+        let p = PathBuf::from(format!("{from_config}-{k}"));
+        if empty_or_missing(&p) {
+            return Ok(p);
+        }
+    }
+    bail!("no free output folder next to {from_config}")
+}
+
+/// A line in log.txt (and on stderr when not drawing a progress bar).
+struct Log {
+    file: std::fs::File,
+    echo: bool,
+}
+
+impl Log {
+    fn line(&mut self, s: &str) -> Result<()> {
+        writeln!(self.file, "{s}")?;
+        self.file.flush()?;
+        if self.echo {
+            eprintln!("{s}");
+        }
+        Ok(())
+    }
+}
+
+/// Writes one dump frame of the model.
+fn dump(model: &MdModel, w: &mut DumpWriter) -> Result<()> {
+    let a = &model.sys.atoms;
+    let csp = centro_symmetry(a, &model.sys.nlist, model.lattice.r0_a);
+    let rows: Vec<Vec<f64>> = (0..a.len())
+        .map(|k| {
+            let ty = if a.fixed[k] { 2.0 } else { 1.0 };
+            vec![a.id[k] as f64, ty, a.x[k].x, a.x[k].y, 0.0, a.v[k].x, a.v[k].y, a.energy[k], csp[k]]
+        })
+        .collect();
+    let bx = &model.sys.bx;
+    let (ylo, yhi) = a.x.iter().fold((f64::MAX, f64::MIN), |(l, h), p| (l.min(p.y), h.max(p.y)));
+    let xb = if bx.periodic[0] { "pp" } else { "ss" };
+    let (xlo, xhi) = if bx.periodic[0] {
+        (bx.lo.x, bx.hi.x)
+    } else {
+        a.x.iter().fold((f64::MAX, f64::MIN), |(l, h), p| (l.min(p.x), h.max(p.x)))
+    };
+    w.frame(
+        model.sys.step,
+        [(xlo, xhi), (ylo - 0.5, yhi + 0.5), (-0.5, 0.5)],
+        [xb, "ss", "pp"],
+        &["id", "type", "x", "y", "z", "vx", "vy", "c_pe", "c_csp"],
+        &rows,
+    )?;
+    Ok(())
+}
+
+/// `run`.
+pub fn run(a: RunArgs) -> Result<()> {
+    let cfg = read_config(a.config.as_deref(), &a.sets)?;
+    let (mut model, derived) = build(&cfg)?;
+    let dir = output_dir(a.out.as_deref(), &cfg.output.dir)?;
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    nanoindent_io::write_atomic(&dir.join("config.toml"), cfg.to_toml().as_bytes())?;
+    let tty = std::io::stderr().is_terminal();
+    let mut log = Log { file: std::fs::File::create(dir.join("log.txt"))?, echo: !tty };
+    let wall = Instant::now();
+    log.line(&format!("nanoindent {}: {} atoms ({} fixed), {} steps of {} fs, output in {}", env!("CARGO_PKG_VERSION"), derived.atoms, derived.fixed_atoms, derived.steps, derived.timestep_fs, dir.display()))?;
+    model.prepare(&cfg)?;
+    let rep = model.relax.expect("relaxed");
+    log.line(&format!(
+        "relaxed at 0 K: {} iterations, max force {:.2e} eV/Å{}, surface at y = {:.4} Å",
+        rep.iterations,
+        rep.max_force,
+        if rep.converged { "" } else { " (NOT converged: raise relax.max_iterations)" },
+        model.surface_y
+    ))?;
+
+    let dt = model.sys.dt_ps;
+    let every = ((cfg.output.every_ps / dt).round() as u64).max(1);
+    let dump_every = (cfg.output.dump_every_ps / dt).round() as u64;
+    let total_steps = derived.steps;
+    let mut load_csv = CsvWriter::create(&dir.join("load_depth.csv"), &["step", "time_ps", "depth_A", "load_nN", "load_N_per_m", "load_x_nN"])?;
+    let mut thermo = CsvWriter::create(&dir.join("thermo.csv"), &["step", "time_ps", "temperature_K", "potential_eV", "kinetic_eV", "total_eV"])?;
+    let mut dumps = DumpWriter::create(&dir.join("atoms.lammpstrj"))?;
+    model.sys.options.per_atom_energy = true;
+    model.sys.compute_forces();
+    dump(&model, &mut dumps)?;
+    let mut force_contact = ForceContact::new(model.sys.atoms.len());
+    let bar = if tty {
+        let b = indicatif::ProgressBar::new(total_steps);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{bar:30} {percent:>3}% {msg} ETA {eta}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        Some(b)
+    } else {
+        None
+    };
+    let mut curve: Vec<(f64, f64)> = Vec::new();
+    let t_loop = Instant::now();
+    let mut last_print = 0u64;
+    let mut stage = model.motion.stage_index();
+    while model.sys.step < total_steps {
+        let s = model.sys.step + 1;
+        let dump_now = (dump_every > 0 && s % dump_every == 0) || s == total_steps;
+        model.sys.options.per_atom_energy = dump_now;
+        let (depth, load) = step(&mut model, &mut force_contact)?;
+        let time = s as f64 * dt;
+        if model.motion.stage_index() != stage {
+            stage = model.motion.stage_index();
+            log.line(&format!("t = {time:.3} ps: stage {stage} begins at depth {depth:.4} Å"))?;
+        }
+        if s % every == 0 || s == total_steps {
+            let load_nn = load.y * EV_PER_A_TO_NN;
+            let per_length = load.y * EV_PER_A2_TO_N_PER_M / model.thickness_a;
+            load_csv.row(&[s as f64, time, depth, load_nn, per_length, load.x * EV_PER_A_TO_NN])?;
+            let ke = kinetic_energy(&model.sys.atoms);
+            let pe = model.sys.potential_energy;
+            thermo.row(&[s as f64, time, temperature(&model.sys.atoms), pe, ke, pe + ke])?;
+            load_csv.flush()?;
+            thermo.flush()?;
+            curve.push((depth, load_nn));
+            let msg = format!("t {time:.2} ps  depth {depth:.2} Å  load {load_nn:.2} nN");
+            if let Some(b) = &bar {
+                b.set_position(s);
+                b.set_message(msg);
+            } else if s * 10 / total_steps.max(1) > last_print * 10 / total_steps.max(1) || s == total_steps {
+                eprintln!("{:>3}% {msg}", s * 100 / total_steps.max(1));
+                last_print = s;
+            }
+        }
+        if dump_now {
+            dump(&model, &mut dumps)?;
+        }
+    }
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let loop_s = t_loop.elapsed().as_secs_f64();
+    let loads: Vec<f64> = curve.iter().map(|p| p.1).collect();
+    let (mut max_load, mut depth_at_max) = (f64::MIN, 0.0);
+    for &(d, l) in &curve {
+        if l > max_load {
+            max_load = l;
+            depth_at_max = d;
+        }
+    }
+    let drop = first_load_drop(&loads).map(|k| serde_json::json!({"depth_A": curve[k].0, "load_nN": curve[k].1}));
+    let atom_steps = model.sys.atoms.len() as f64 * total_steps as f64 / loop_s;
+    let summary = serde_json::json!({
+        "method": "md",
+        "atoms": model.sys.atoms.len(),
+        "steps": total_steps,
+        "timestep_fs": cfg.md.timestep_fs,
+        "max_load_nN": max_load,
+        "depth_at_max_load_A": depth_at_max,
+        "first_load_drop": drop,
+        "final_depth_A": model.motion.depth_a,
+        "atom_steps_per_s": atom_steps,
+        "wall_time_s": wall.elapsed().as_secs_f64(),
+        "threads": rayon::current_num_threads(),
+        "relax_iterations": rep.iterations,
+    });
+    nanoindent_io::write_atomic(&dir.join("summary.json"), serde_json::to_string_pretty(&summary)?.as_bytes())?;
+    let title = format!("{} indentation", if a.config.is_some() { "MD" } else { "MD (default scenario)" });
+    nanoindent_io::plot::line_plot(
+        &dir.join("load_depth"),
+        &title,
+        "depth (Å)",
+        "load (nN per layer)",
+        &[nanoindent_io::plot::Series { label: "load", points: &curve }],
+    )?;
+    let drop_text = match first_load_drop(&loads) {
+        Some(k) => format!("first load drop at {:.2} Å, {:.2} nN", curve[k].0, curve[k].1),
+        None => "no load drop".to_string(),
+    };
+    log.line(&format!(
+        "done: max load {max_load:.2} nN at {depth_at_max:.2} Å; {drop_text}; {:.2e} atom-steps/s; wall {:.1} s",
+        atom_steps,
+        wall.elapsed().as_secs_f64()
+    ))?;
+    if tty {
+        eprintln!("done: max load {max_load:.2} nN at {depth_at_max:.2} Å; {drop_text}; results in {}", dir.display());
+    }
+    println!("{}", dir.display());
+    Ok(())
+}

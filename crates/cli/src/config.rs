@@ -1,0 +1,544 @@
+//! The run configuration (TOML): schema, defaults, `--set` overrides and validation.
+//!
+//! Keys carry their units in their names. Unknown keys and wrong types are refused by the parser
+//! (with the line and the valid keys); impossible values by [`Config::validate`], naming the key,
+//! the value and what is allowed.
+
+use anyhow::{anyhow, bail, Result};
+use serde::{Deserialize, Serialize};
+
+/// Which model runs.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// The whole workpiece atomistic.
+    Md,
+    /// Continuum only (GIMP).
+    Gimp,
+    /// MD under the indenter, GIMP around it.
+    Coupled,
+}
+
+/// A whole run.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// The model: "md", "gimp" or "coupled".
+    #[serde(default = "default_method")]
+    pub method: Method,
+    /// The material.
+    #[serde(default)]
+    pub material: Material,
+    /// The workpiece.
+    pub workpiece: Workpiece,
+    /// Molecular-dynamics settings.
+    #[serde(default)]
+    pub md: Md,
+    /// Continuum settings (used by "gimp" and "coupled").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gimp: Option<toml::Table>,
+    /// Coupling settings (used by "coupled").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub coupling: Option<toml::Table>,
+    /// Discrete dislocations (used by "gimp" and "coupled").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dislocations: Option<toml::Table>,
+    /// The indenter.
+    pub indenter: Indenter,
+    /// Temperature and thermostat.
+    #[serde(default)]
+    pub temperature: Temperature,
+    /// The 0 K relaxation of the workpiece before indentation.
+    #[serde(default)]
+    pub relax: Relax,
+    /// Run length when no indenter stage decides it.
+    #[serde(default)]
+    pub run: Run,
+    /// Output.
+    #[serde(default)]
+    pub output: Output,
+}
+
+fn default_method() -> Method {
+    Method::Md
+}
+
+/// `[material]`.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Material {
+    /// `builtin:Cu-zjw04` or a LAMMPS funcfl/setfl file.
+    #[serde(default = "default_potential")]
+    pub potential: String,
+    /// Thickness of the modelled atomic layer, Å: converts 2D quantities to 3D ones (load per
+    /// length = F/t). Default the Cu (111) spacing a/√3.
+    #[serde(default = "default_thickness", rename = "layer_thickness_A")]
+    pub layer_thickness_a: f64,
+}
+
+fn default_potential() -> String {
+    nanoindent_md::eam::BUILTIN_ZJW04.to_string()
+}
+fn default_thickness() -> f64 {
+    3.615 / 3f64.sqrt()
+}
+
+impl Default for Material {
+    fn default() -> Self {
+        Material { potential: default_potential(), layer_thickness_a: default_thickness() }
+    }
+}
+
+/// Boundary of the workpiece sides.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum Sides {
+    /// Periodic in x.
+    Periodic,
+    /// Free side surfaces.
+    Free,
+}
+
+/// `[workpiece]`.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Workpiece {
+    /// Width, nm.
+    pub width_nm: f64,
+    /// Height, nm.
+    pub height_nm: f64,
+    /// "periodic" or "free" sides.
+    #[serde(default = "default_sides")]
+    pub sides: Sides,
+    /// Atoms lower than this above the lowest row are fixed, nm (default two cutoffs).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fixed_bottom_nm: Option<f64>,
+}
+
+fn default_sides() -> Sides {
+    Sides::Periodic
+}
+
+/// `[md]`.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Md {
+    /// Time step, fs.
+    #[serde(default = "default_dt")]
+    pub timestep_fs: f64,
+    /// Neighbour-list skin, Å.
+    #[serde(default = "default_skin", rename = "skin_A")]
+    pub skin_a: f64,
+    /// Width of the MD region of a coupled model, nm (ignored by "md").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub region_width_nm: Option<f64>,
+    /// Height of the MD region of a coupled model, nm (ignored by "md").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub region_height_nm: Option<f64>,
+}
+
+fn default_dt() -> f64 {
+    2.0
+}
+fn default_skin() -> f64 {
+    1.0
+}
+
+impl Default for Md {
+    fn default() -> Self {
+        Md { timestep_fs: default_dt(), skin_a: default_skin(), region_width_nm: None, region_height_nm: None }
+    }
+}
+
+/// Indenter shape.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum ShapeKind {
+    /// A cylinder.
+    Cylinder,
+    /// A wedge.
+    Wedge,
+}
+
+/// Contact law.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum ContactKind {
+    /// The paper's force-based contact, F = 2 m d/Δt².
+    Force,
+    /// Repulsive potential K dⁿ/n.
+    Potential,
+}
+
+/// `[indenter]`.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Indenter {
+    /// "cylinder" or "wedge".
+    pub shape: ShapeKind,
+    /// Cylinder radius, nm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radius_nm: Option<f64>,
+    /// Wedge included angle, degrees.
+    #[serde(default = "default_angle")]
+    pub included_angle_deg: f64,
+    /// Wedge tip radius, nm (0: sharp).
+    #[serde(default)]
+    pub tip_radius_nm: f64,
+    /// "force" or "potential".
+    #[serde(default = "default_contact")]
+    pub contact: ContactKind,
+    /// K of the repulsive potential, eV/Å³ (for n = 3; eV/Å^n in general).
+    #[serde(default = "default_k", rename = "stiffness_eV_per_A3")]
+    pub stiffness_ev_per_a3: f64,
+    /// Energy exponent n of the repulsive potential (force ∝ d^(n−1)).
+    #[serde(default = "default_exponent")]
+    pub exponent: f64,
+    /// Horizontal position of the tip, nm from the left edge (default: the middle).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub x_nm: Option<f64>,
+    /// Motion stages.
+    #[serde(default)]
+    pub stages: Vec<StageConfig>,
+}
+
+fn default_angle() -> f64 {
+    120.0
+}
+fn default_contact() -> ContactKind {
+    ContactKind::Force
+}
+fn default_k() -> f64 {
+    10.0
+}
+fn default_exponent() -> f64 {
+    3.0
+}
+
+/// One `[[indenter.stages]]` entry.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct StageConfig {
+    /// Velocity into the surface, m/s (negative: unloading; 0: hold).
+    pub velocity_m_per_s: f64,
+    /// Ends at this depth, nm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub to_depth_nm: Option<f64>,
+    /// Ends after this time, ps.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub duration_ps: Option<f64>,
+}
+
+/// Thermostat kind.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum ThermostatKind {
+    /// NVE.
+    None,
+    /// Velocity rescaling.
+    Rescale,
+    /// Langevin.
+    Langevin,
+}
+
+/// `[temperature]`.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Temperature {
+    /// Initial temperature, K.
+    #[serde(default, rename = "initial_K")]
+    pub initial_k: f64,
+    /// Seed of the initial velocities and of the Langevin noise.
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    /// "none", "rescale" or "langevin" (on the mobile atoms).
+    #[serde(default = "default_thermostat")]
+    pub thermostat: ThermostatKind,
+    /// Thermostat target, K (default the initial temperature).
+    #[serde(default, rename = "target_K", skip_serializing_if = "Option::is_none")]
+    pub target_k: Option<f64>,
+    /// Langevin damping time, ps.
+    #[serde(default = "default_damping")]
+    pub damping_ps: f64,
+    /// Rescale: steps between checks.
+    #[serde(default = "default_every")]
+    pub rescale_every_steps: u64,
+    /// Rescale: tolerated deviation, K.
+    #[serde(default, rename = "rescale_window_K")]
+    pub rescale_window_k: f64,
+    /// Rescale: fraction of the deviation removed.
+    #[serde(default = "default_fraction")]
+    pub rescale_fraction: f64,
+}
+
+fn default_seed() -> u64 {
+    1
+}
+fn default_thermostat() -> ThermostatKind {
+    ThermostatKind::None
+}
+fn default_damping() -> f64 {
+    0.1
+}
+fn default_every() -> u64 {
+    10
+}
+fn default_fraction() -> f64 {
+    1.0
+}
+
+impl Default for Temperature {
+    fn default() -> Self {
+        Temperature {
+            initial_k: 0.0,
+            seed: default_seed(),
+            thermostat: default_thermostat(),
+            target_k: None,
+            damping_ps: default_damping(),
+            rescale_every_steps: default_every(),
+            rescale_window_k: 0.0,
+            rescale_fraction: default_fraction(),
+        }
+    }
+}
+
+/// `[relax]`.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Relax {
+    /// Largest residual force, eV/Å.
+    #[serde(default = "default_ftol", rename = "force_tolerance_eV_per_A")]
+    pub force_tolerance_ev_per_a: f64,
+    /// Iteration limit.
+    #[serde(default = "default_iters")]
+    pub max_iterations: usize,
+}
+
+fn default_ftol() -> f64 {
+    1e-4
+}
+fn default_iters() -> usize {
+    20_000
+}
+
+impl Default for Relax {
+    fn default() -> Self {
+        Relax { force_tolerance_ev_per_a: default_ftol(), max_iterations: default_iters() }
+    }
+}
+
+/// `[run]`.
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Run {
+    /// Run length, ps: ends the run (earlier than the stages, or when there are none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub duration_ps: Option<f64>,
+}
+
+/// `[output]`.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Output {
+    /// Output folder.
+    #[serde(default = "default_dir")]
+    pub dir: String,
+    /// Interval of load_depth.csv and thermo.csv rows, ps.
+    #[serde(default = "default_every_ps")]
+    pub every_ps: f64,
+    /// Interval of atoms.lammpstrj frames, ps (0: first and last only).
+    #[serde(default = "default_dump_ps")]
+    pub dump_every_ps: f64,
+}
+
+fn default_dir() -> String {
+    "runs/out".to_string()
+}
+fn default_every_ps() -> f64 {
+    0.1
+}
+fn default_dump_ps() -> f64 {
+    5.0
+}
+
+impl Default for Output {
+    fn default() -> Self {
+        Output { dir: default_dir(), every_ps: default_every_ps(), dump_every_ps: default_dump_ps() }
+    }
+}
+
+/// Applies `key=value` overrides (dotted keys; the value in TOML syntax, or a bare string) to a
+/// parsed document.
+pub fn apply_sets(doc: &mut toml::Table, sets: &[String]) -> Result<()> {
+    for s in sets {
+        let (key, value) = s.split_once('=').ok_or_else(|| anyhow!("--set {s}: expected key=value, e.g. indenter.radius_nm=7.2"))?;
+        let key = key.trim();
+        let value = value.trim();
+        let parsed: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {value}")) {
+            Ok(mut t) => t.remove("v").expect("parsed key"),
+            Err(_) => toml::Value::String(value.to_string()),
+        };
+        let parts: Vec<&str> = key.split('.').collect();
+        let mut table = &mut *doc;
+        for p in &parts[..parts.len() - 1] {
+            let entry = table.entry(p.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            table = match entry {
+                toml::Value::Table(t) => t,
+                _ => bail!("--set {s}: '{p}' is not a section"),
+            };
+        }
+        table.insert(parts[parts.len() - 1].to_string(), parsed);
+    }
+    Ok(())
+}
+
+impl Config {
+    /// Parses TOML text (`origin` names it in errors) with `--set` overrides applied.
+    pub fn parse(origin: &str, text: &str, sets: &[String]) -> Result<Config> {
+        if sets.is_empty() {
+            return toml::from_str(text).map_err(|e| anyhow!("{origin}: {e}"));
+        }
+        let mut doc: toml::Table = toml::from_str(text).map_err(|e| anyhow!("{origin}: {e}"))?;
+        apply_sets(&mut doc, sets)?;
+        let merged = toml::to_string(&doc)?;
+        toml::from_str(&merged).map_err(|e| anyhow!("{origin} with --set {}: {e}", sets.join(" --set ")))
+    }
+
+    /// The resolved configuration as TOML (every default written out).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("the configuration serialises")
+    }
+
+    /// Checks values that parse but cannot be simulated. `r_cut_a` is the potential's cutoff and
+    /// `max_timestep_fs` the largest stable time step of the material.
+    pub fn validate(&self, r_cut_a: f64, max_timestep_fs: f64) -> Result<()> {
+        let positive = |key: &str, v: f64| -> Result<()> {
+            if !(v.is_finite() && v > 0.0) {
+                bail!("{key} = {v}: must be a positive number");
+            }
+            Ok(())
+        };
+        let w = &self.workpiece;
+        positive("workpiece.width_nm", w.width_nm)?;
+        positive("workpiece.height_nm", w.height_nm)?;
+        positive("material.layer_thickness_A", self.material.layer_thickness_a)?;
+        let fixed = w.fixed_bottom_nm.unwrap_or(0.2 * r_cut_a);
+        if !(fixed.is_finite() && fixed >= 0.0 && fixed < w.height_nm) {
+            bail!("workpiece.fixed_bottom_nm = {fixed}: must be at least 0 and below workpiece.height_nm = {}", w.height_nm);
+        }
+        let md = &self.md;
+        positive("md.timestep_fs", md.timestep_fs)?;
+        if md.timestep_fs > max_timestep_fs {
+            bail!(
+                "md.timestep_fs = {}: unstable for this material; at most {:.2} fs (a fifteenth of the shortest vibration period)",
+                md.timestep_fs,
+                max_timestep_fs
+            );
+        }
+        if !(md.skin_a.is_finite() && md.skin_a >= 0.0) {
+            bail!("md.skin_A = {}: must be 0 or more", md.skin_a);
+        }
+        if self.method != Method::Md {
+            bail!(
+                "method = \"{}\": not available in this version; use method = \"md\"",
+                match self.method {
+                    Method::Gimp => "gimp",
+                    Method::Coupled => "coupled",
+                    Method::Md => "md",
+                }
+            );
+        }
+        let ind = &self.indenter;
+        match ind.shape {
+            ShapeKind::Cylinder => {
+                let r = ind.radius_nm.ok_or_else(|| anyhow!("indenter.radius_nm is required for shape = \"cylinder\""))?;
+                positive("indenter.radius_nm", r)?;
+                if 2.0 * r >= w.width_nm {
+                    bail!("indenter.radius_nm = {r}: the indenter (2R = {} nm) is wider than the workpiece (workpiece.width_nm = {})", 2.0 * r, w.width_nm);
+                }
+            }
+            ShapeKind::Wedge => {
+                let a = ind.included_angle_deg;
+                if !(a > 0.0 && a < 180.0) {
+                    bail!("indenter.included_angle_deg = {a}: must be between 0 and 180 degrees");
+                }
+                if !(ind.tip_radius_nm.is_finite() && ind.tip_radius_nm >= 0.0) {
+                    bail!("indenter.tip_radius_nm = {}: must be 0 or more", ind.tip_radius_nm);
+                }
+            }
+        }
+        if let Some(x) = ind.x_nm {
+            if !(x > 0.0 && x < w.width_nm) {
+                bail!("indenter.x_nm = {x}: must lie inside the workpiece (0 to {} nm)", w.width_nm);
+            }
+        }
+        if ind.contact == ContactKind::Potential {
+            positive("indenter.stiffness_eV_per_A3", ind.stiffness_ev_per_a3)?;
+            if !(ind.exponent.is_finite() && ind.exponent >= 2.0) {
+                bail!("indenter.exponent = {}: must be at least 2 (2 or 3 in the literature)", ind.exponent);
+            }
+        }
+        if ind.stages.is_empty() && self.run.duration_ps.is_none() {
+            bail!("indenter.stages is empty and run.duration_ps is not set: nothing says how long to run");
+        }
+        let mut depth = 0.0;
+        for (k, s) in ind.stages.iter().enumerate() {
+            let key = format!("indenter.stages[{k}]");
+            if !s.velocity_m_per_s.is_finite() {
+                bail!("{key}.velocity_m_per_s = {}: must be a number", s.velocity_m_per_s);
+            }
+            match (s.to_depth_nm, s.duration_ps) {
+                (Some(_), Some(_)) | (None, None) => bail!("{key}: give exactly one of to_depth_nm and duration_ps"),
+                (Some(d), None) => {
+                    if !d.is_finite() || d < 0.0 {
+                        bail!("{key}.to_depth_nm = {d}: must be 0 or more");
+                    }
+                    let need = d - depth;
+                    if need != 0.0 && need * s.velocity_m_per_s <= 0.0 {
+                        bail!(
+                            "{key}: velocity_m_per_s = {} never reaches to_depth_nm = {d} from {depth} nm (positive velocities load, negative ones unload)",
+                            s.velocity_m_per_s
+                        );
+                    }
+                    if d >= w.height_nm - fixed {
+                        bail!("{key}.to_depth_nm = {d}: deeper than the mobile part of the workpiece ({} nm)", w.height_nm - fixed);
+                    }
+                    depth = d;
+                }
+                (None, Some(t)) => {
+                    positive(&format!("{key}.duration_ps"), t)?;
+                    depth += s.velocity_m_per_s * 1e-3 * t;
+                }
+            }
+        }
+        if let Some(t) = self.run.duration_ps {
+            positive("run.duration_ps", t)?;
+        }
+        let t = &self.temperature;
+        if !(t.initial_k.is_finite() && t.initial_k >= 0.0) {
+            bail!("temperature.initial_K = {}: must be 0 or more", t.initial_k);
+        }
+        if let Some(tt) = t.target_k {
+            if !(tt.is_finite() && tt >= 0.0) {
+                bail!("temperature.target_K = {tt}: must be 0 or more");
+            }
+        }
+        if t.thermostat == ThermostatKind::Langevin {
+            positive("temperature.damping_ps", t.damping_ps)?;
+        }
+        if t.thermostat == ThermostatKind::Rescale {
+            if t.rescale_every_steps == 0 {
+                bail!("temperature.rescale_every_steps = 0: must be at least 1");
+            }
+            if !(t.rescale_fraction > 0.0 && t.rescale_fraction <= 1.0) {
+                bail!("temperature.rescale_fraction = {}: must be in (0, 1]", t.rescale_fraction);
+            }
+        }
+        positive("relax.force_tolerance_eV_per_A", self.relax.force_tolerance_ev_per_a)?;
+        positive("output.every_ps", self.output.every_ps)?;
+        if !(self.output.dump_every_ps.is_finite() && self.output.dump_every_ps >= 0.0) {
+            bail!("output.dump_every_ps = {}: must be 0 or more", self.output.dump_every_ps);
+        }
+        Ok(())
+    }
+}

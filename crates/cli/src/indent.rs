@@ -1,0 +1,94 @@
+//! The time loop of a pure-MD indentation, in the order of one step:
+//! 1. move the indenter (stages); 2. force-based contact forces for the step (if that law);
+//! 3. velocity Verlet with the potential contact and the Langevin forces after the force
+//! evaluation; 4. velocity rescaling; 5. output.
+
+use crate::model::{ContactLaw, MdModel};
+use nanoindent_core::{Shape, Vec2};
+use nanoindent_md::contact::{apply_potential, ForceContact};
+use nanoindent_md::thermostat::Thermostat;
+use nanoindent_md::{Atoms, StepHooks};
+
+/// The hooks of one indentation step.
+pub struct IndentHooks<'a> {
+    /// Indenter shape.
+    pub shape: Shape,
+    /// Tip position during this step (its end-of-step position), Å.
+    pub tip: Vec2,
+    /// Contact law.
+    pub law: ContactLaw,
+    /// State of the force-based contact.
+    pub force_contact: &'a mut ForceContact,
+    /// Thermostat.
+    pub thermostat: Thermostat,
+    /// Force on the indenter in this step, eV/Å.
+    pub load: Vec2,
+}
+
+impl StepHooks for IndentHooks<'_> {
+    fn pre_kick(&mut self, atoms: &mut Atoms, dt_ps: f64, _step: u64) {
+        if let ContactLaw::Force = self.law {
+            self.load = self.force_contact.pre_kick(&self.shape, self.tip, atoms, dt_ps);
+        }
+    }
+
+    fn post_force(&mut self, atoms: &mut Atoms, dt_ps: f64, step: u64) -> f64 {
+        let mut energy = 0.0;
+        match self.law {
+            ContactLaw::Force => self.force_contact.post_force(atoms),
+            ContactLaw::Potential { stiffness, exponent } => {
+                let (load, e) = apply_potential(&self.shape, self.tip, atoms, stiffness, exponent);
+                self.load = load;
+                energy = e;
+            }
+        }
+        self.thermostat.post_force(atoms, dt_ps, step);
+        energy
+    }
+}
+
+/// Advances the model by one step; returns (depth after the step in Å, force on the indenter in
+/// eV/Å).
+pub fn step(model: &mut MdModel, force_contact: &mut ForceContact) -> anyhow::Result<(f64, Vec2)> {
+    let depth = model.motion.advance(model.sys.dt_ps);
+    let mut hooks = IndentHooks {
+        shape: model.shape,
+        tip: model.tip(depth),
+        law: model.law,
+        force_contact,
+        thermostat: model.thermostat,
+        load: Vec2::ZERO,
+    };
+    model.sys.step_with(&mut hooks)?;
+    let load = hooks.load;
+    model.thermostat.end_of_step(&mut model.sys.atoms, model.sys.step);
+    Ok((depth, load))
+}
+
+/// The first load drop of a load–depth curve: the first point where the load falls more than 5 %
+/// (and at least 0.1 nN) below its running maximum. Returns the index of that maximum.
+pub fn first_load_drop(loads_nn: &[f64]) -> Option<usize> {
+    let mut best = 0usize;
+    for (k, &l) in loads_nn.iter().enumerate() {
+        if l > loads_nn[best] {
+            best = k;
+        }
+        let peak = loads_nn[best];
+        if peak > 0.0 && peak - l > (0.05 * peak).max(0.1) {
+            return Some(best);
+        }
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn first_drop_is_the_peak_before_a_five_percent_fall() {
+        let l = [0.0, 1.0, 2.0, 3.0, 2.95, 3.5, 4.0, 3.7, 3.9];
+        assert_eq!(first_load_drop(&l), Some(6));
+        assert_eq!(first_load_drop(&[0.0, 1.0, 2.0]), None);
+    }
+}

@@ -1,0 +1,194 @@
+//! From a validated configuration to a ready-to-run pure-MD indentation model.
+
+use crate::config::{Config, ContactKind, ShapeKind, Sides, ThermostatKind};
+use anyhow::{Context, Result};
+use nanoindent_core::units::{FORCE_OVER_MASS_TO_A_PER_PS2, M_PER_S_TO_A_PER_PS, NM_TO_A};
+use nanoindent_core::{Motion, Shape, Stage, StageEnd, Vec2};
+use nanoindent_md::cauchy_born::{lattice_properties, LatticeProperties};
+use nanoindent_md::minimize::{fire, MinimizeReport};
+use nanoindent_md::thermostat::Thermostat;
+use nanoindent_md::velocity::create_velocities;
+use nanoindent_md::{Atoms, Eam, MdSystem, SimBox};
+
+/// The contact law with its parameters.
+#[derive(Clone, Copy, Debug)]
+pub enum ContactLaw {
+    /// F = 2 m d/Δt².
+    Force,
+    /// K dⁿ/n.
+    Potential {
+        /// K, eV/Å^n.
+        stiffness: f64,
+        /// n.
+        exponent: f64,
+    },
+}
+
+/// A pure-MD indentation model.
+pub struct MdModel {
+    /// The atoms and their dynamics.
+    pub sys: MdSystem,
+    /// The relaxed lattice of the potential.
+    pub lattice: LatticeProperties,
+    /// Indenter shape.
+    pub shape: Shape,
+    /// Contact law.
+    pub law: ContactLaw,
+    /// Indenter motion.
+    pub motion: Motion,
+    /// Tip x, Å.
+    pub tip_x: f64,
+    /// Height of the relaxed surface (where the tip starts), Å.
+    pub surface_y: f64,
+    /// Thermostat.
+    pub thermostat: Thermostat,
+    /// Layer thickness, Å.
+    pub thickness_a: f64,
+    /// Result of the 0 K relaxation (None until relaxed).
+    pub relax: Option<MinimizeReport>,
+}
+
+/// Largest stable time step of a material, fs: a fifteenth of the shortest vibration period
+/// 2π/ω_max, with ω_max = 2 c_L/r0 (the zone-boundary frequency of a close-packed row).
+pub fn max_timestep_fs(lat: &LatticeProperties, mass_amu: f64) -> f64 {
+    let c_l = (lat.c11 * lat.lattice().area_per_atom() / mass_amu * FORCE_OVER_MASS_TO_A_PER_PS2).sqrt();
+    let omega = 2.0 * c_l / lat.r0_a;
+    std::f64::consts::TAU / omega / 15.0 * 1000.0
+}
+
+/// What `check` prints: the derived model.
+#[derive(Debug, serde::Serialize)]
+pub struct Derived {
+    /// Atoms.
+    pub atoms: usize,
+    /// Fixed atoms.
+    pub fixed_atoms: usize,
+    /// Atoms per row.
+    pub atoms_per_row: usize,
+    /// Rows.
+    pub rows: usize,
+    /// r0 of the relaxed 2D lattice, Å.
+    pub r0_a: f64,
+    /// Time step, fs.
+    pub timestep_fs: f64,
+    /// Largest stable time step, fs.
+    pub max_timestep_fs: f64,
+    /// Simulated time, ps.
+    pub duration_ps: f64,
+    /// MD steps.
+    pub steps: u64,
+}
+
+/// Loads the potential and its lattice, and validates `cfg` against them.
+pub fn load_material(cfg: &Config) -> Result<(Eam, LatticeProperties)> {
+    let eam = Eam::load(&cfg.material.potential).with_context(|| "material.potential".to_string())?;
+    let lat = lattice_properties(&eam);
+    cfg.validate(eam.cutoff_a, max_timestep_fs(&lat, eam.mass_amu))?;
+    Ok((eam, lat))
+}
+
+/// Simulated time of a run, ps.
+pub fn duration_ps(cfg: &Config, motion: &Motion) -> f64 {
+    let stages = if cfg.indenter.stages.is_empty() { f64::INFINITY } else { motion.total_duration() };
+    cfg.run.duration_ps.map_or(stages, |t| t.min(stages))
+}
+
+/// Builds the model (not yet relaxed).
+pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
+    let (eam, lat) = load_material(cfg)?;
+    let geo = lat.lattice();
+    let w = &cfg.workpiece;
+    let nx = ((w.width_nm * NM_TO_A / geo.r0_a).round() as usize).max(1);
+    let ny = (w.height_nm * NM_TO_A / geo.row_spacing()).floor() as usize + 1;
+    let mut atoms = Atoms::new(geo.block(nx, ny), eam.mass_amu);
+    let fixed_a = w.fixed_bottom_nm.map_or(2.0 * eam.cutoff_a, |f| f * NM_TO_A);
+    for (x, fixed) in atoms.x.iter().zip(atoms.fixed.iter_mut()) {
+        *fixed = x.y < fixed_a - 1e-9;
+    }
+    let n_fixed = atoms.fixed.iter().filter(|f| **f).count();
+    let lx = nx as f64 * geo.r0_a;
+    let top = (ny - 1) as f64 * geo.row_spacing();
+    let periodic = [w.sides == Sides::Periodic, false];
+    let bx = SimBox::new(Vec2::new(0.0, 0.0), Vec2::new(lx, top), periodic);
+    let dt_ps = cfg.md.timestep_fs * 1e-3;
+    let sys = MdSystem::new(atoms, bx, eam, cfg.md.skin_a, dt_ps)?;
+    let ind = &cfg.indenter;
+    let shape = match ind.shape {
+        ShapeKind::Cylinder => Shape::Cylinder { radius_a: ind.radius_nm.unwrap_or(0.0) * NM_TO_A },
+        ShapeKind::Wedge => Shape::Wedge { included_angle_deg: ind.included_angle_deg, tip_radius_a: ind.tip_radius_nm * NM_TO_A },
+    };
+    let law = match ind.contact {
+        ContactKind::Force => ContactLaw::Force,
+        ContactKind::Potential => ContactLaw::Potential { stiffness: ind.stiffness_ev_per_a3, exponent: ind.exponent },
+    };
+    let stages = ind
+        .stages
+        .iter()
+        .map(|s| Stage {
+            velocity_a_per_ps: s.velocity_m_per_s * M_PER_S_TO_A_PER_PS,
+            until: match (s.to_depth_nm, s.duration_ps) {
+                (Some(d), _) => StageEnd::Depth(d * NM_TO_A),
+                (None, Some(t)) => StageEnd::Duration(t),
+                (None, None) => unreachable!("validated"),
+            },
+        })
+        .collect();
+    let motion = Motion::new(stages);
+    let t = &cfg.temperature;
+    let target = t.target_k.unwrap_or(t.initial_k);
+    let thermostat = match t.thermostat {
+        ThermostatKind::None => Thermostat::None,
+        ThermostatKind::Rescale => Thermostat::Rescale {
+            target_k: target,
+            every: t.rescale_every_steps,
+            window_k: t.rescale_window_k,
+            fraction: t.rescale_fraction,
+        },
+        ThermostatKind::Langevin => Thermostat::Langevin { target_k: target, damping_ps: t.damping_ps, seed: t.seed },
+    };
+    let duration = duration_ps(cfg, &motion);
+    let n = sys.atoms.len();
+    let derived = Derived {
+        atoms: n,
+        fixed_atoms: n_fixed,
+        atoms_per_row: nx,
+        rows: ny,
+        r0_a: lat.r0_a,
+        timestep_fs: cfg.md.timestep_fs,
+        max_timestep_fs: max_timestep_fs(&lat, sys.atoms.mass_amu),
+        duration_ps: duration,
+        steps: (duration / dt_ps).ceil() as u64,
+    };
+    let tip_x = ind.x_nm.map_or(0.5 * lx, |x| x * NM_TO_A);
+    let model = MdModel {
+        sys,
+        lattice: lat,
+        shape,
+        law,
+        motion,
+        tip_x,
+        surface_y: top,
+        thermostat,
+        thickness_a: cfg.material.layer_thickness_a,
+        relax: None,
+    };
+    Ok((model, derived))
+}
+
+impl MdModel {
+    /// Relaxes the workpiece at 0 K, puts the tip on the relaxed surface, then gives the atoms
+    /// their initial temperature.
+    pub fn prepare(&mut self, cfg: &Config) -> Result<()> {
+        let rep = fire(&mut self.sys, cfg.relax.force_tolerance_ev_per_a, cfg.relax.max_iterations)?;
+        self.relax = Some(rep);
+        self.surface_y = self.sys.atoms.x.iter().map(|p| p.y).fold(f64::MIN, f64::max);
+        create_velocities(&mut self.sys.atoms, cfg.temperature.initial_k, cfg.temperature.seed);
+        self.sys.compute_forces();
+        Ok(())
+    }
+
+    /// The tip position at depth `depth_a`, Å.
+    pub fn tip(&self, depth_a: f64) -> Vec2 {
+        Vec2::new(self.tip_x, self.surface_y - depth_a)
+    }
+}
