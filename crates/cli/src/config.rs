@@ -4,7 +4,7 @@
 //! (with the line and the valid keys); impossible values by [`Config::validate`], naming the key,
 //! the value and what is allowed.
 
-use anyhow::{anyhow, bail, Result};
+use anyhow::{Result, anyhow, bail};
 use serde::{Deserialize, Serialize};
 
 /// Which model runs.
@@ -85,7 +85,10 @@ fn default_thickness() -> f64 {
 
 impl Default for Material {
     fn default() -> Self {
-        Material { potential: default_potential(), layer_thickness_a: default_thickness() }
+        Material {
+            potential: default_potential(),
+            layer_thickness_a: default_thickness(),
+        }
     }
 }
 
@@ -146,7 +149,12 @@ fn default_skin() -> f64 {
 
 impl Default for Md {
     fn default() -> Self {
-        Md { timestep_fs: default_dt(), skin_a: default_skin(), region_width_nm: None, region_height_nm: None }
+        Md {
+            timestep_fs: default_dt(),
+            skin_a: default_skin(),
+            region_width_nm: None,
+            region_height_nm: None,
+        }
     }
 }
 
@@ -323,7 +331,10 @@ fn default_iters() -> usize {
 
 impl Default for Relax {
     fn default() -> Self {
-        Relax { force_tolerance_ev_per_a: default_ftol(), max_iterations: default_iters() }
+        Relax {
+            force_tolerance_ev_per_a: default_ftol(),
+            max_iterations: default_iters(),
+        }
     }
 }
 
@@ -363,7 +374,11 @@ fn default_dump_ps() -> f64 {
 
 impl Default for Output {
     fn default() -> Self {
-        Output { dir: default_dir(), every_ps: default_every_ps(), dump_every_ps: default_dump_ps() }
+        Output {
+            dir: default_dir(),
+            every_ps: default_every_ps(),
+            dump_every_ps: default_dump_ps(),
+        }
     }
 }
 
@@ -371,7 +386,9 @@ impl Default for Output {
 /// parsed document.
 pub fn apply_sets(doc: &mut toml::Table, sets: &[String]) -> Result<()> {
     for s in sets {
-        let (key, value) = s.split_once('=').ok_or_else(|| anyhow!("--set {s}: expected key=value, e.g. indenter.radius_nm=7.2"))?;
+        let (key, value) = s
+            .split_once('=')
+            .ok_or_else(|| anyhow!("--set {s}: expected key=value, e.g. indenter.radius_nm=7.2"))?;
         let key = key.trim();
         let value = value.trim();
         let parsed: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {value}")) {
@@ -381,7 +398,9 @@ pub fn apply_sets(doc: &mut toml::Table, sets: &[String]) -> Result<()> {
         let parts: Vec<&str> = key.split('.').collect();
         let mut table = &mut *doc;
         for p in &parts[..parts.len() - 1] {
-            let entry = table.entry(p.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            let entry = table
+                .entry(p.to_string())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
             table = match entry {
                 toml::Value::Table(t) => t,
                 _ => bail!("--set {s}: '{p}' is not a section"),
@@ -401,7 +420,8 @@ impl Config {
         let mut doc: toml::Table = toml::from_str(text).map_err(|e| anyhow!("{origin}: {e}"))?;
         apply_sets(&mut doc, sets)?;
         let merged = toml::to_string(&doc)?;
-        toml::from_str(&merged).map_err(|e| anyhow!("{origin} with --set {}: {e}", sets.join(" --set ")))
+        toml::from_str(&merged)
+            .map_err(|e| anyhow!("{origin} with --set {}: {e}", sets.join(" --set ")))
     }
 
     /// The resolved configuration as TOML (every default written out).
@@ -421,10 +441,16 @@ impl Config {
         let w = &self.workpiece;
         positive("workpiece.width_nm", w.width_nm)?;
         positive("workpiece.height_nm", w.height_nm)?;
-        positive("material.layer_thickness_A", self.material.layer_thickness_a)?;
+        positive(
+            "material.layer_thickness_A",
+            self.material.layer_thickness_a,
+        )?;
         let fixed = w.fixed_bottom_nm.unwrap_or(0.2 * r_cut_a);
         if !(fixed.is_finite() && fixed >= 0.0 && fixed < w.height_nm) {
-            bail!("workpiece.fixed_bottom_nm = {fixed}: must be at least 0 and below workpiece.height_nm = {}", w.height_nm);
+            bail!(
+                "workpiece.fixed_bottom_nm = {fixed}: must be at least 0 and below workpiece.height_nm = {}",
+                w.height_nm
+            );
         }
         let md = &self.md;
         positive("md.timestep_fs", md.timestep_fs)?;
@@ -451,10 +477,16 @@ impl Config {
         let ind = &self.indenter;
         match ind.shape {
             ShapeKind::Cylinder => {
-                let r = ind.radius_nm.ok_or_else(|| anyhow!("indenter.radius_nm is required for shape = \"cylinder\""))?;
+                let r = ind.radius_nm.ok_or_else(|| {
+                    anyhow!("indenter.radius_nm is required for shape = \"cylinder\"")
+                })?;
                 positive("indenter.radius_nm", r)?;
                 if 2.0 * r >= w.width_nm {
-                    bail!("indenter.radius_nm = {r}: the indenter (2R = {} nm) is wider than the workpiece (workpiece.width_nm = {})", 2.0 * r, w.width_nm);
+                    bail!(
+                        "indenter.radius_nm = {r}: the indenter (2R = {} nm) is wider than the workpiece (workpiece.width_nm = {})",
+                        2.0 * r,
+                        w.width_nm
+                    );
                 }
             }
             ShapeKind::Wedge => {
@@ -463,32 +495,48 @@ impl Config {
                     bail!("indenter.included_angle_deg = {a}: must be between 0 and 180 degrees");
                 }
                 if !(ind.tip_radius_nm.is_finite() && ind.tip_radius_nm >= 0.0) {
-                    bail!("indenter.tip_radius_nm = {}: must be 0 or more", ind.tip_radius_nm);
+                    bail!(
+                        "indenter.tip_radius_nm = {}: must be 0 or more",
+                        ind.tip_radius_nm
+                    );
                 }
             }
         }
         if let Some(x) = ind.x_nm {
             if !(x > 0.0 && x < w.width_nm) {
-                bail!("indenter.x_nm = {x}: must lie inside the workpiece (0 to {} nm)", w.width_nm);
+                bail!(
+                    "indenter.x_nm = {x}: must lie inside the workpiece (0 to {} nm)",
+                    w.width_nm
+                );
             }
         }
         if ind.contact == ContactKind::Potential {
             positive("indenter.stiffness_eV_per_A3", ind.stiffness_ev_per_a3)?;
             if !(ind.exponent.is_finite() && ind.exponent >= 2.0) {
-                bail!("indenter.exponent = {}: must be at least 2 (2 or 3 in the literature)", ind.exponent);
+                bail!(
+                    "indenter.exponent = {}: must be at least 2 (2 or 3 in the literature)",
+                    ind.exponent
+                );
             }
         }
         if ind.stages.is_empty() && self.run.duration_ps.is_none() {
-            bail!("indenter.stages is empty and run.duration_ps is not set: nothing says how long to run");
+            bail!(
+                "indenter.stages is empty and run.duration_ps is not set: nothing says how long to run"
+            );
         }
         let mut depth = 0.0;
         for (k, s) in ind.stages.iter().enumerate() {
             let key = format!("indenter.stages[{k}]");
             if !s.velocity_m_per_s.is_finite() {
-                bail!("{key}.velocity_m_per_s = {}: must be a number", s.velocity_m_per_s);
+                bail!(
+                    "{key}.velocity_m_per_s = {}: must be a number",
+                    s.velocity_m_per_s
+                );
             }
             match (s.to_depth_nm, s.duration_ps) {
-                (Some(_), Some(_)) | (None, None) => bail!("{key}: give exactly one of to_depth_nm and duration_ps"),
+                (Some(_), Some(_)) | (None, None) => {
+                    bail!("{key}: give exactly one of to_depth_nm and duration_ps")
+                }
                 (Some(d), None) => {
                     if !d.is_finite() || d < 0.0 {
                         bail!("{key}.to_depth_nm = {d}: must be 0 or more");
@@ -501,7 +549,10 @@ impl Config {
                         );
                     }
                     if d >= w.height_nm - fixed {
-                        bail!("{key}.to_depth_nm = {d}: deeper than the mobile part of the workpiece ({} nm)", w.height_nm - fixed);
+                        bail!(
+                            "{key}.to_depth_nm = {d}: deeper than the mobile part of the workpiece ({} nm)",
+                            w.height_nm - fixed
+                        );
                     }
                     depth = d;
                 }
@@ -531,13 +582,22 @@ impl Config {
                 bail!("temperature.rescale_every_steps = 0: must be at least 1");
             }
             if !(t.rescale_fraction > 0.0 && t.rescale_fraction <= 1.0) {
-                bail!("temperature.rescale_fraction = {}: must be in (0, 1]", t.rescale_fraction);
+                bail!(
+                    "temperature.rescale_fraction = {}: must be in (0, 1]",
+                    t.rescale_fraction
+                );
             }
         }
-        positive("relax.force_tolerance_eV_per_A", self.relax.force_tolerance_ev_per_a)?;
+        positive(
+            "relax.force_tolerance_eV_per_A",
+            self.relax.force_tolerance_ev_per_a,
+        )?;
         positive("output.every_ps", self.output.every_ps)?;
         if !(self.output.dump_every_ps.is_finite() && self.output.dump_every_ps >= 0.0) {
-            bail!("output.dump_every_ps = {}: must be 0 or more", self.output.dump_every_ps);
+            bail!(
+                "output.dump_every_ps = {}: must be 0 or more",
+                self.output.dump_every_ps
+            );
         }
         Ok(())
     }

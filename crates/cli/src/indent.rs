@@ -5,7 +5,7 @@
 
 use crate::model::{ContactLaw, MdModel};
 use nanoindent_core::{Shape, Vec2};
-use nanoindent_md::contact::{apply_potential, ForceContact};
+use nanoindent_md::contact::{ForceContact, apply_potential};
 use nanoindent_md::thermostat::Thermostat;
 use nanoindent_md::{Atoms, StepHooks};
 
@@ -28,7 +28,9 @@ pub struct IndentHooks<'a> {
 impl StepHooks for IndentHooks<'_> {
     fn pre_kick(&mut self, atoms: &mut Atoms, dt_ps: f64, _step: u64) {
         if let ContactLaw::Force = self.law {
-            self.load = self.force_contact.pre_kick(&self.shape, self.tip, atoms, dt_ps);
+            self.load = self
+                .force_contact
+                .pre_kick(&self.shape, self.tip, atoms, dt_ps);
         }
     }
 
@@ -36,7 +38,10 @@ impl StepHooks for IndentHooks<'_> {
         let mut energy = 0.0;
         match self.law {
             ContactLaw::Force => self.force_contact.post_force(atoms),
-            ContactLaw::Potential { stiffness, exponent } => {
+            ContactLaw::Potential {
+                stiffness,
+                exponent,
+            } => {
                 let (load, e) = apply_potential(&self.shape, self.tip, atoms, stiffness, exponent);
                 self.load = load;
                 energy = e;
@@ -61,34 +66,8 @@ pub fn step(model: &mut MdModel, force_contact: &mut ForceContact) -> anyhow::Re
     };
     model.sys.step_with(&mut hooks)?;
     let load = hooks.load;
-    model.thermostat.end_of_step(&mut model.sys.atoms, model.sys.step);
+    model
+        .thermostat
+        .end_of_step(&mut model.sys.atoms, model.sys.step);
     Ok((depth, load))
-}
-
-/// The first load drop of a load–depth curve: the first point where the load falls more than 5 %
-/// (and at least 0.1 nN) below its running maximum. Returns the index of that maximum.
-pub fn first_load_drop(loads_nn: &[f64]) -> Option<usize> {
-    let mut best = 0usize;
-    for (k, &l) in loads_nn.iter().enumerate() {
-        if l > loads_nn[best] {
-            best = k;
-        }
-        let peak = loads_nn[best];
-        if peak > 0.0 && peak - l > (0.05 * peak).max(0.1) {
-            return Some(best);
-        }
-    }
-    None
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn first_drop_is_the_peak_before_a_five_percent_fall() {
-        let l = [0.0, 1.0, 2.0, 3.0, 2.95, 3.5, 4.0, 3.7, 3.9];
-        assert_eq!(first_load_drop(&l), Some(6));
-        assert_eq!(first_load_drop(&[0.0, 1.0, 2.0]), None);
-    }
 }

@@ -4,6 +4,7 @@
 //! lattice of the Cu (111) plane with its three slip systems, and counter-based random streams that
 //! make runs reproducible for any thread or process count.
 
+pub mod analysis;
 pub mod geometry;
 pub mod indenter;
 pub mod lattice;

@@ -138,16 +138,33 @@ pub struct DumpWriter {
 impl DumpWriter {
     /// Creates the file.
     pub fn create(path: &std::path::Path) -> std::io::Result<Self> {
-        Ok(DumpWriter { out: std::io::BufWriter::new(std::fs::File::create(path)?) })
+        Ok(DumpWriter {
+            out: std::io::BufWriter::new(std::fs::File::create(path)?),
+        })
     }
 
     /// Writes one frame: box bounds with boundary flags (e.g. "pp", "ss"), column names and rows
     /// whose first two columns (id, type) are written as integers. Flushed at the end.
-    pub fn frame(&mut self, timestep: u64, bounds: [(f64, f64); 3], boundary: [&str; 3], columns: &[&str], rows: &[Vec<f64>]) -> std::io::Result<()> {
+    pub fn frame(
+        &mut self,
+        timestep: u64,
+        bounds: [(f64, f64); 3],
+        boundary: [&str; 3],
+        columns: &[&str],
+        rows: &[Vec<f64>],
+    ) -> std::io::Result<()> {
         use std::io::Write;
         let o = &mut self.out;
-        writeln!(o, "ITEM: TIMESTEP\n{timestep}\nITEM: NUMBER OF ATOMS\n{}", rows.len())?;
-        writeln!(o, "ITEM: BOX BOUNDS {} {} {}", boundary[0], boundary[1], boundary[2])?;
+        writeln!(
+            o,
+            "ITEM: TIMESTEP\n{timestep}\nITEM: NUMBER OF ATOMS\n{}",
+            rows.len()
+        )?;
+        writeln!(
+            o,
+            "ITEM: BOX BOUNDS {} {} {}",
+            boundary[0], boundary[1], boundary[2]
+        )?;
         for (lo, hi) in bounds {
             writeln!(o, "{lo} {hi}")?;
         }
@@ -183,7 +200,14 @@ mod tests {
         let mut w = DumpWriter::create(&p).unwrap();
         let rows = vec![vec![1.0, 1.0, 0.5, 1.5, 0.0], vec![2.0, 1.0, 2.5, 3.5, 0.0]];
         for step in [0, 10] {
-            w.frame(step, [(0.0, 4.0), (0.0, 5.0), (-0.5, 0.5)], ["pp", "ss", "pp"], &["id", "type", "x", "y", "z"], &rows).unwrap();
+            w.frame(
+                step,
+                [(0.0, 4.0), (0.0, 5.0), (-0.5, 0.5)],
+                ["pp", "ss", "pp"],
+                &["id", "type", "x", "y", "z"],
+                &rows,
+            )
+            .unwrap();
         }
         let frames = read(&p).unwrap();
         assert_eq!(frames.len(), 2);

@@ -1,10 +1,11 @@
 //! `nanoindent run [CONFIG] [--out DIR] [--set key=value]…` and `nanoindent check CONFIG`.
 
 use crate::config::Config;
-use crate::indent::{first_load_drop, step};
-use crate::model::{build, MdModel};
-use anyhow::{bail, Context, Result};
-use nanoindent_core::units::{EV_PER_A2_TO_N_PER_M, EV_PER_A_TO_NN};
+use crate::indent::step;
+use crate::model::{MdModel, build};
+use anyhow::{Context, Result, bail};
+use nanoindent_core::analysis::first_load_drop;
+use nanoindent_core::units::{EV_PER_A_TO_NN, EV_PER_A2_TO_N_PER_M};
 use nanoindent_io::csv::CsvWriter;
 use nanoindent_io::lammps_dump::DumpWriter;
 use nanoindent_md::centro::centro_symmetry;
@@ -44,10 +45,23 @@ pub struct CheckArgs {
 pub fn read_config(path: Option<&Path>, sets: &[String]) -> Result<Config> {
     match path {
         Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
-            Config::parse(&p.display().to_string(), &text, sets)
+            let text = std::fs::read_to_string(p)
+                .with_context(|| format!("cannot read {}", p.display()))?;
+            let mut cfg = Config::parse(&p.display().to_string(), &text, sets)?;
+            // a relative potential path is relative to the scenario file (if it is there)
+            let pot = Path::new(&cfg.material.potential);
+            if !cfg.material.potential.starts_with("builtin:") && pot.is_relative() {
+                if let Some(beside) = p.parent().map(|d| d.join(pot)).filter(|b| b.exists()) {
+                    cfg.material.potential = beside.display().to_string();
+                }
+            }
+            Ok(cfg)
         }
-        None => Config::parse("the default scenario (scenarios/default.toml)", DEFAULT_SCENARIO, sets),
+        None => Config::parse(
+            "the default scenario (scenarios/default.toml)",
+            DEFAULT_SCENARIO,
+            sets,
+        ),
     }
 }
 
@@ -62,10 +76,18 @@ pub fn check(a: CheckArgs) -> Result<()> {
 /// The output folder: an explicit one must be new or empty; the config's default gets a numbered
 /// suffix if taken, so that no earlier run is overwritten.
 fn output_dir(explicit: Option<&Path>, from_config: &str) -> Result<PathBuf> {
-    let empty_or_missing = |p: &Path| !p.exists() || p.read_dir().map(|mut d| d.next().is_none()).unwrap_or(false);
+    let empty_or_missing = |p: &Path| {
+        !p.exists()
+            || p.read_dir()
+                .map(|mut d| d.next().is_none())
+                .unwrap_or(false)
+    };
     if let Some(p) = explicit {
         if !empty_or_missing(p) {
-            bail!("--out {}: the folder exists and is not empty; a run never overwrites an earlier one (choose another --out)", p.display());
+            bail!(
+                "--out {}: the folder exists and is not empty; a run never overwrites an earlier one (choose another --out)",
+                p.display()
+            );
         }
         return Ok(p.to_path_buf());
     }
@@ -106,16 +128,29 @@ fn dump(model: &MdModel, w: &mut DumpWriter) -> Result<()> {
     let rows: Vec<Vec<f64>> = (0..a.len())
         .map(|k| {
             let ty = if a.fixed[k] { 2.0 } else { 1.0 };
-            vec![a.id[k] as f64, ty, a.x[k].x, a.x[k].y, 0.0, a.v[k].x, a.v[k].y, a.energy[k], csp[k]]
+            vec![
+                a.id[k] as f64,
+                ty,
+                a.x[k].x,
+                a.x[k].y,
+                0.0,
+                a.v[k].x,
+                a.v[k].y,
+                a.energy[k],
+                csp[k],
+            ]
         })
         .collect();
     let bx = &model.sys.bx;
-    let (ylo, yhi) = a.x.iter().fold((f64::MAX, f64::MIN), |(l, h), p| (l.min(p.y), h.max(p.y)));
+    let (ylo, yhi) =
+        a.x.iter()
+            .fold((f64::MAX, f64::MIN), |(l, h), p| (l.min(p.y), h.max(p.y)));
     let xb = if bx.periodic[0] { "pp" } else { "ss" };
     let (xlo, xhi) = if bx.periodic[0] {
         (bx.lo.x, bx.hi.x)
     } else {
-        a.x.iter().fold((f64::MAX, f64::MIN), |(l, h), p| (l.min(p.x), h.max(p.x)))
+        a.x.iter()
+            .fold((f64::MAX, f64::MIN), |(l, h), p| (l.min(p.x), h.max(p.x)))
     };
     w.frame(
         model.sys.step,
@@ -135,16 +170,31 @@ pub fn run(a: RunArgs) -> Result<()> {
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
     nanoindent_io::write_atomic(&dir.join("config.toml"), cfg.to_toml().as_bytes())?;
     let tty = std::io::stderr().is_terminal();
-    let mut log = Log { file: std::fs::File::create(dir.join("log.txt"))?, echo: !tty };
+    let mut log = Log {
+        file: std::fs::File::create(dir.join("log.txt"))?,
+        echo: !tty,
+    };
     let wall = Instant::now();
-    log.line(&format!("nanoindent {}: {} atoms ({} fixed), {} steps of {} fs, output in {}", env!("CARGO_PKG_VERSION"), derived.atoms, derived.fixed_atoms, derived.steps, derived.timestep_fs, dir.display()))?;
+    log.line(&format!(
+        "nanoindent {}: {} atoms ({} fixed), {} steps of {} fs, output in {}",
+        env!("CARGO_PKG_VERSION"),
+        derived.atoms,
+        derived.fixed_atoms,
+        derived.steps,
+        derived.timestep_fs,
+        dir.display()
+    ))?;
     model.prepare(&cfg)?;
     let rep = model.relax.expect("relaxed");
     log.line(&format!(
         "relaxed at 0 K: {} iterations, max force {:.2e} eV/Å{}, surface at y = {:.4} Å",
         rep.iterations,
         rep.max_force,
-        if rep.converged { "" } else { " (NOT converged: raise relax.max_iterations)" },
+        if rep.converged {
+            ""
+        } else {
+            " (NOT converged: raise relax.max_iterations)"
+        },
         model.surface_y
     ))?;
 
@@ -152,8 +202,28 @@ pub fn run(a: RunArgs) -> Result<()> {
     let every = ((cfg.output.every_ps / dt).round() as u64).max(1);
     let dump_every = (cfg.output.dump_every_ps / dt).round() as u64;
     let total_steps = derived.steps;
-    let mut load_csv = CsvWriter::create(&dir.join("load_depth.csv"), &["step", "time_ps", "depth_A", "load_nN", "load_N_per_m", "load_x_nN"])?;
-    let mut thermo = CsvWriter::create(&dir.join("thermo.csv"), &["step", "time_ps", "temperature_K", "potential_eV", "kinetic_eV", "total_eV"])?;
+    let mut load_csv = CsvWriter::create(
+        &dir.join("load_depth.csv"),
+        &[
+            "step",
+            "time_ps",
+            "depth_A",
+            "load_nN",
+            "load_N_per_m",
+            "load_x_nN",
+        ],
+    )?;
+    let mut thermo = CsvWriter::create(
+        &dir.join("thermo.csv"),
+        &[
+            "step",
+            "time_ps",
+            "temperature_K",
+            "potential_eV",
+            "kinetic_eV",
+            "total_eV",
+        ],
+    )?;
     let mut dumps = DumpWriter::create(&dir.join("atoms.lammpstrj"))?;
     model.sys.options.per_atom_energy = true;
     model.sys.compute_forces();
@@ -181,15 +251,31 @@ pub fn run(a: RunArgs) -> Result<()> {
         let time = s as f64 * dt;
         if model.motion.stage_index() != stage {
             stage = model.motion.stage_index();
-            log.line(&format!("t = {time:.3} ps: stage {stage} begins at depth {depth:.4} Å"))?;
+            log.line(&format!(
+                "t = {time:.3} ps: stage {stage} begins at depth {depth:.4} Å"
+            ))?;
         }
         if s % every == 0 || s == total_steps {
             let load_nn = load.y * EV_PER_A_TO_NN;
             let per_length = load.y * EV_PER_A2_TO_N_PER_M / model.thickness_a;
-            load_csv.row(&[s as f64, time, depth, load_nn, per_length, load.x * EV_PER_A_TO_NN])?;
+            load_csv.row(&[
+                s as f64,
+                time,
+                depth,
+                load_nn,
+                per_length,
+                load.x * EV_PER_A_TO_NN,
+            ])?;
             let ke = kinetic_energy(&model.sys.atoms);
             let pe = model.sys.potential_energy;
-            thermo.row(&[s as f64, time, temperature(&model.sys.atoms), pe, ke, pe + ke])?;
+            thermo.row(&[
+                s as f64,
+                time,
+                temperature(&model.sys.atoms),
+                pe,
+                ke,
+                pe + ke,
+            ])?;
             load_csv.flush()?;
             thermo.flush()?;
             curve.push((depth, load_nn));
@@ -197,7 +283,9 @@ pub fn run(a: RunArgs) -> Result<()> {
             if let Some(b) = &bar {
                 b.set_position(s);
                 b.set_message(msg);
-            } else if s * 10 / total_steps.max(1) > last_print * 10 / total_steps.max(1) || s == total_steps {
+            } else if s * 10 / total_steps.max(1) > last_print * 10 / total_steps.max(1)
+                || s == total_steps
+            {
                 eprintln!("{:>3}% {msg}", s * 100 / total_steps.max(1));
                 last_print = s;
             }
@@ -211,6 +299,12 @@ pub fn run(a: RunArgs) -> Result<()> {
     }
     let loop_s = t_loop.elapsed().as_secs_f64();
     let loads: Vec<f64> = curve.iter().map(|p| p.1).collect();
+    let depths: Vec<f64> = curve.iter().map(|p| p.0).collect();
+    // the first drop belongs to the first loading stage: look only up to the deepest point
+    let deepest = depths
+        .iter()
+        .enumerate()
+        .fold(0, |b, (k, d)| if *d > depths[b] { k } else { b });
     let (mut max_load, mut depth_at_max) = (f64::MIN, 0.0);
     for &(d, l) in &curve {
         if l > max_load {
@@ -218,7 +312,13 @@ pub fn run(a: RunArgs) -> Result<()> {
             depth_at_max = d;
         }
     }
-    let drop = first_load_drop(&loads).map(|k| serde_json::json!({"depth_A": curve[k].0, "load_nN": curve[k].1}));
+    let drop_index = if curve.is_empty() {
+        None
+    } else {
+        first_load_drop(&depths[..=deepest], &loads[..=deepest])
+    };
+    let drop =
+        drop_index.map(|k| serde_json::json!({"depth_A": curve[k].0, "load_nN": curve[k].1}));
     let atom_steps = model.sys.atoms.len() as f64 * total_steps as f64 / loop_s;
     let summary = serde_json::json!({
         "method": "md",
@@ -234,17 +334,33 @@ pub fn run(a: RunArgs) -> Result<()> {
         "threads": rayon::current_num_threads(),
         "relax_iterations": rep.iterations,
     });
-    nanoindent_io::write_atomic(&dir.join("summary.json"), serde_json::to_string_pretty(&summary)?.as_bytes())?;
-    let title = format!("{} indentation", if a.config.is_some() { "MD" } else { "MD (default scenario)" });
+    nanoindent_io::write_atomic(
+        &dir.join("summary.json"),
+        serde_json::to_string_pretty(&summary)?.as_bytes(),
+    )?;
+    let title = format!(
+        "{} indentation",
+        if a.config.is_some() {
+            "MD"
+        } else {
+            "MD (default scenario)"
+        }
+    );
     nanoindent_io::plot::line_plot(
         &dir.join("load_depth"),
         &title,
         "depth (Å)",
         "load (nN per layer)",
-        &[nanoindent_io::plot::Series { label: "load", points: &curve }],
+        &[nanoindent_io::plot::Series {
+            label: "load",
+            points: &curve,
+        }],
     )?;
-    let drop_text = match first_load_drop(&loads) {
-        Some(k) => format!("first load drop at {:.2} Å, {:.2} nN", curve[k].0, curve[k].1),
+    let drop_text = match drop_index {
+        Some(k) => format!(
+            "first load drop at {:.2} Å, {:.2} nN",
+            curve[k].0, curve[k].1
+        ),
         None => "no load drop".to_string(),
     };
     log.line(&format!(
@@ -253,7 +369,10 @@ pub fn run(a: RunArgs) -> Result<()> {
         wall.elapsed().as_secs_f64()
     ))?;
     if tty {
-        eprintln!("done: max load {max_load:.2} nN at {depth_at_max:.2} Å; {drop_text}; results in {}", dir.display());
+        eprintln!(
+            "done: max load {max_load:.2} nN at {depth_at_max:.2} Å; {drop_text}; results in {}",
+            dir.display()
+        );
     }
     println!("{}", dir.display());
     Ok(())

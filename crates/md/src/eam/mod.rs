@@ -25,7 +25,7 @@ pub const BUILTIN_ZJW04: &str = "builtin:Cu-zjw04";
 #[derive(Debug, thiserror::Error)]
 pub enum PotentialError {
     /// The file could not be read.
-    #[error("cannot read potential file {file}: {source}")]
+    #[error("cannot read potential file {file}")]
     Io {
         /// The file.
         file: String,
