@@ -85,10 +85,7 @@ fn default_thickness() -> f64 {
 
 impl Default for Material {
     fn default() -> Self {
-        Material {
-            potential: default_potential(),
-            layer_thickness_a: default_thickness(),
-        }
+        Material { potential: default_potential(), layer_thickness_a: default_thickness() }
     }
 }
 
@@ -149,12 +146,7 @@ fn default_skin() -> f64 {
 
 impl Default for Md {
     fn default() -> Self {
-        Md {
-            timestep_fs: default_dt(),
-            skin_a: default_skin(),
-            region_width_nm: None,
-            region_height_nm: None,
-        }
+        Md { timestep_fs: default_dt(), skin_a: default_skin(), region_width_nm: None, region_height_nm: None }
     }
 }
 
@@ -331,10 +323,7 @@ fn default_iters() -> usize {
 
 impl Default for Relax {
     fn default() -> Self {
-        Relax {
-            force_tolerance_ev_per_a: default_ftol(),
-            max_iterations: default_iters(),
-        }
+        Relax { force_tolerance_ev_per_a: default_ftol(), max_iterations: default_iters() }
     }
 }
 
@@ -374,11 +363,7 @@ fn default_dump_ps() -> f64 {
 
 impl Default for Output {
     fn default() -> Self {
-        Output {
-            dir: default_dir(),
-            every_ps: default_every_ps(),
-            dump_every_ps: default_dump_ps(),
-        }
+        Output { dir: default_dir(), every_ps: default_every_ps(), dump_every_ps: default_dump_ps() }
     }
 }
 
@@ -386,9 +371,8 @@ impl Default for Output {
 /// parsed document.
 pub fn apply_sets(doc: &mut toml::Table, sets: &[String]) -> Result<()> {
     for s in sets {
-        let (key, value) = s
-            .split_once('=')
-            .ok_or_else(|| anyhow!("--set {s}: expected key=value, e.g. indenter.radius_nm=7.2"))?;
+        let (key, value) =
+            s.split_once('=').ok_or_else(|| anyhow!("--set {s}: expected key=value, e.g. indenter.radius_nm=7.2"))?;
         let key = key.trim();
         let value = value.trim();
         let parsed: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {value}")) {
@@ -398,9 +382,7 @@ pub fn apply_sets(doc: &mut toml::Table, sets: &[String]) -> Result<()> {
         let parts: Vec<&str> = key.split('.').collect();
         let mut table = &mut *doc;
         for p in &parts[..parts.len() - 1] {
-            let entry = table
-                .entry(p.to_string())
-                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            let entry = table.entry(p.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
             table = match entry {
                 toml::Value::Table(t) => t,
                 _ => bail!("--set {s}: '{p}' is not a section"),
@@ -420,8 +402,7 @@ impl Config {
         let mut doc: toml::Table = toml::from_str(text).map_err(|e| anyhow!("{origin}: {e}"))?;
         apply_sets(&mut doc, sets)?;
         let merged = toml::to_string(&doc)?;
-        toml::from_str(&merged)
-            .map_err(|e| anyhow!("{origin} with --set {}: {e}", sets.join(" --set ")))
+        toml::from_str(&merged).map_err(|e| anyhow!("{origin} with --set {}: {e}", sets.join(" --set ")))
     }
 
     /// The resolved configuration as TOML (every default written out).
@@ -441,10 +422,7 @@ impl Config {
         let w = &self.workpiece;
         positive("workpiece.width_nm", w.width_nm)?;
         positive("workpiece.height_nm", w.height_nm)?;
-        positive(
-            "material.layer_thickness_A",
-            self.material.layer_thickness_a,
-        )?;
+        positive("material.layer_thickness_A", self.material.layer_thickness_a)?;
         let fixed = w.fixed_bottom_nm.unwrap_or(0.2 * r_cut_a);
         if !(fixed.is_finite() && fixed >= 0.0 && fixed < w.height_nm) {
             bail!(
@@ -477,9 +455,8 @@ impl Config {
         let ind = &self.indenter;
         match ind.shape {
             ShapeKind::Cylinder => {
-                let r = ind.radius_nm.ok_or_else(|| {
-                    anyhow!("indenter.radius_nm is required for shape = \"cylinder\"")
-                })?;
+                let r =
+                    ind.radius_nm.ok_or_else(|| anyhow!("indenter.radius_nm is required for shape = \"cylinder\""))?;
                 positive("indenter.radius_nm", r)?;
                 if 2.0 * r >= w.width_nm {
                     bail!(
@@ -495,43 +472,29 @@ impl Config {
                     bail!("indenter.included_angle_deg = {a}: must be between 0 and 180 degrees");
                 }
                 if !(ind.tip_radius_nm.is_finite() && ind.tip_radius_nm >= 0.0) {
-                    bail!(
-                        "indenter.tip_radius_nm = {}: must be 0 or more",
-                        ind.tip_radius_nm
-                    );
+                    bail!("indenter.tip_radius_nm = {}: must be 0 or more", ind.tip_radius_nm);
                 }
             }
         }
-        if let Some(x) = ind.x_nm {
-            if !(x > 0.0 && x < w.width_nm) {
-                bail!(
-                    "indenter.x_nm = {x}: must lie inside the workpiece (0 to {} nm)",
-                    w.width_nm
-                );
-            }
+        if let Some(x) = ind.x_nm
+            && !(x > 0.0 && x < w.width_nm)
+        {
+            bail!("indenter.x_nm = {x}: must lie inside the workpiece (0 to {} nm)", w.width_nm);
         }
         if ind.contact == ContactKind::Potential {
             positive("indenter.stiffness_eV_per_A3", ind.stiffness_ev_per_a3)?;
             if !(ind.exponent.is_finite() && ind.exponent >= 2.0) {
-                bail!(
-                    "indenter.exponent = {}: must be at least 2 (2 or 3 in the literature)",
-                    ind.exponent
-                );
+                bail!("indenter.exponent = {}: must be at least 2 (2 or 3 in the literature)", ind.exponent);
             }
         }
         if ind.stages.is_empty() && self.run.duration_ps.is_none() {
-            bail!(
-                "indenter.stages is empty and run.duration_ps is not set: nothing says how long to run"
-            );
+            bail!("indenter.stages is empty and run.duration_ps is not set: nothing says how long to run");
         }
         let mut depth = 0.0;
         for (k, s) in ind.stages.iter().enumerate() {
             let key = format!("indenter.stages[{k}]");
             if !s.velocity_m_per_s.is_finite() {
-                bail!(
-                    "{key}.velocity_m_per_s = {}: must be a number",
-                    s.velocity_m_per_s
-                );
+                bail!("{key}.velocity_m_per_s = {}: must be a number", s.velocity_m_per_s);
             }
             match (s.to_depth_nm, s.duration_ps) {
                 (Some(_), Some(_)) | (None, None) => {
@@ -569,10 +532,10 @@ impl Config {
         if !(t.initial_k.is_finite() && t.initial_k >= 0.0) {
             bail!("temperature.initial_K = {}: must be 0 or more", t.initial_k);
         }
-        if let Some(tt) = t.target_k {
-            if !(tt.is_finite() && tt >= 0.0) {
-                bail!("temperature.target_K = {tt}: must be 0 or more");
-            }
+        if let Some(tt) = t.target_k
+            && !(tt.is_finite() && tt >= 0.0)
+        {
+            bail!("temperature.target_K = {tt}: must be 0 or more");
         }
         if t.thermostat == ThermostatKind::Langevin {
             positive("temperature.damping_ps", t.damping_ps)?;
@@ -582,22 +545,13 @@ impl Config {
                 bail!("temperature.rescale_every_steps = 0: must be at least 1");
             }
             if !(t.rescale_fraction > 0.0 && t.rescale_fraction <= 1.0) {
-                bail!(
-                    "temperature.rescale_fraction = {}: must be in (0, 1]",
-                    t.rescale_fraction
-                );
+                bail!("temperature.rescale_fraction = {}: must be in (0, 1]", t.rescale_fraction);
             }
         }
-        positive(
-            "relax.force_tolerance_eV_per_A",
-            self.relax.force_tolerance_ev_per_a,
-        )?;
+        positive("relax.force_tolerance_eV_per_A", self.relax.force_tolerance_ev_per_a)?;
         positive("output.every_ps", self.output.every_ps)?;
         if !(self.output.dump_every_ps.is_finite() && self.output.dump_every_ps >= 0.0) {
-            bail!(
-                "output.dump_every_ps = {}: must be 0 or more",
-                self.output.dump_every_ps
-            );
+            bail!("output.dump_every_ps = {}: must be 0 or more", self.output.dump_every_ps);
         }
         Ok(())
     }

@@ -1,7 +1,6 @@
-//! The time loop of a pure-MD indentation, in the order of one step:
-//! 1. move the indenter (stages); 2. force-based contact forces for the step (if that law);
-//! 3. velocity Verlet with the potential contact and the Langevin forces after the force
-//! evaluation; 4. velocity rescaling; 5. output.
+//! One step of a pure-MD indentation, in order: move the indenter (stages); force-based contact
+//! forces for the step (if that law); velocity Verlet with the potential contact and the Langevin
+//! forces after the force evaluation; velocity rescaling. Output is the caller's.
 
 use crate::model::{ContactLaw, MdModel};
 use nanoindent_core::{Shape, Vec2};
@@ -28,9 +27,7 @@ pub struct IndentHooks<'a> {
 impl StepHooks for IndentHooks<'_> {
     fn pre_kick(&mut self, atoms: &mut Atoms, dt_ps: f64, _step: u64) {
         if let ContactLaw::Force = self.law {
-            self.load = self
-                .force_contact
-                .pre_kick(&self.shape, self.tip, atoms, dt_ps);
+            self.load = self.force_contact.pre_kick(&self.shape, self.tip, atoms, dt_ps);
         }
     }
 
@@ -38,10 +35,7 @@ impl StepHooks for IndentHooks<'_> {
         let mut energy = 0.0;
         match self.law {
             ContactLaw::Force => self.force_contact.post_force(atoms),
-            ContactLaw::Potential {
-                stiffness,
-                exponent,
-            } => {
+            ContactLaw::Potential { stiffness, exponent } => {
                 let (load, e) = apply_potential(&self.shape, self.tip, atoms, stiffness, exponent);
                 self.load = load;
                 energy = e;
@@ -66,8 +60,6 @@ pub fn step(model: &mut MdModel, force_contact: &mut ForceContact) -> anyhow::Re
     };
     model.sys.step_with(&mut hooks)?;
     let load = hooks.load;
-    model
-        .thermostat
-        .end_of_step(&mut model.sys.atoms, model.sys.step);
+    model.thermostat.end_of_step(&mut model.sys.atoms, model.sys.step);
     Ok((depth, load))
 }

@@ -10,11 +10,7 @@ use std::process::ExitCode;
 
 /// Command line of `nanoindent`.
 #[derive(Parser, Debug)]
-#[command(
-    name = "nanoindent",
-    version,
-    about = "Concurrent multiscale (MD + DD + GIMP) simulation of nanoindentation"
-)]
+#[command(name = "nanoindent", version, about = "Concurrent multiscale (MD + DD + GIMP) simulation of nanoindentation")]
 struct Cli {
     /// Worker threads (default: all cores). Results do not depend on it.
     #[arg(long, global = true)]
@@ -48,9 +44,7 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
         Some(t) => t,
-        None => std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1),
+        None => std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
     };
     // The whole command runs inside the pool, so that parallel loops start on a worker thread
     // (no hand-over from the main thread at every loop).

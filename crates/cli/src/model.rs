@@ -51,8 +51,7 @@ pub struct MdModel {
 /// Largest stable time step of a material, fs: a fifteenth of the shortest vibration period
 /// 2π/ω_max, with ω_max = 2 c_L/r0 (the zone-boundary frequency of a close-packed row).
 pub fn max_timestep_fs(lat: &LatticeProperties, mass_amu: f64) -> f64 {
-    let c_l =
-        (lat.c11 * lat.lattice().area_per_atom() / mass_amu * FORCE_OVER_MASS_TO_A_PER_PS2).sqrt();
+    let c_l = (lat.c11 * lat.lattice().area_per_atom() / mass_amu * FORCE_OVER_MASS_TO_A_PER_PS2).sqrt();
     let omega = 2.0 * c_l / lat.r0_a;
     std::f64::consts::TAU / omega / 15.0 * 1000.0
 }
@@ -82,8 +81,7 @@ pub struct Derived {
 
 /// Loads the potential and its lattice, and validates `cfg` against them.
 pub fn load_material(cfg: &Config) -> Result<(Eam, LatticeProperties)> {
-    let eam =
-        Eam::load(&cfg.material.potential).with_context(|| "material.potential".to_string())?;
+    let eam = Eam::load(&cfg.material.potential).with_context(|| "material.potential".to_string())?;
     let lat = lattice_properties(&eam);
     cfg.validate(eam.cutoff_a, max_timestep_fs(&lat, eam.mass_amu))?;
     Ok((eam, lat))
@@ -91,11 +89,7 @@ pub fn load_material(cfg: &Config) -> Result<(Eam, LatticeProperties)> {
 
 /// Simulated time of a run, ps.
 pub fn duration_ps(cfg: &Config, motion: &Motion) -> f64 {
-    let stages = if cfg.indenter.stages.is_empty() {
-        f64::INFINITY
-    } else {
-        motion.total_duration()
-    };
+    let stages = if cfg.indenter.stages.is_empty() { f64::INFINITY } else { motion.total_duration() };
     cfg.run.duration_ps.map_or(stages, |t| t.min(stages))
 }
 
@@ -107,9 +101,7 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
     let nx = ((w.width_nm * NM_TO_A / geo.r0_a).round() as usize).max(1);
     let ny = (w.height_nm * NM_TO_A / geo.row_spacing()).floor() as usize + 1;
     let mut atoms = Atoms::new(geo.block(nx, ny), eam.mass_amu);
-    let fixed_a = w
-        .fixed_bottom_nm
-        .map_or(2.0 * eam.cutoff_a, |f| f * NM_TO_A);
+    let fixed_a = w.fixed_bottom_nm.map_or(2.0 * eam.cutoff_a, |f| f * NM_TO_A);
     for (x, fixed) in atoms.x.iter().zip(atoms.fixed.iter_mut()) {
         *fixed = x.y < fixed_a - 1e-9;
     }
@@ -122,20 +114,14 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
     let sys = MdSystem::new(atoms, bx, eam, cfg.md.skin_a, dt_ps)?;
     let ind = &cfg.indenter;
     let shape = match ind.shape {
-        ShapeKind::Cylinder => Shape::Cylinder {
-            radius_a: ind.radius_nm.unwrap_or(0.0) * NM_TO_A,
-        },
-        ShapeKind::Wedge => Shape::Wedge {
-            included_angle_deg: ind.included_angle_deg,
-            tip_radius_a: ind.tip_radius_nm * NM_TO_A,
-        },
+        ShapeKind::Cylinder => Shape::Cylinder { radius_a: ind.radius_nm.unwrap_or(0.0) * NM_TO_A },
+        ShapeKind::Wedge => {
+            Shape::Wedge { included_angle_deg: ind.included_angle_deg, tip_radius_a: ind.tip_radius_nm * NM_TO_A }
+        }
     };
     let law = match ind.contact {
         ContactKind::Force => ContactLaw::Force,
-        ContactKind::Potential => ContactLaw::Potential {
-            stiffness: ind.stiffness_ev_per_a3,
-            exponent: ind.exponent,
-        },
+        ContactKind::Potential => ContactLaw::Potential { stiffness: ind.stiffness_ev_per_a3, exponent: ind.exponent },
     };
     let stages = ind
         .stages
@@ -160,11 +146,7 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
             window_k: t.rescale_window_k,
             fraction: t.rescale_fraction,
         },
-        ThermostatKind::Langevin => Thermostat::Langevin {
-            target_k: target,
-            damping_ps: t.damping_ps,
-            seed: t.seed,
-        },
+        ThermostatKind::Langevin => Thermostat::Langevin { target_k: target, damping_ps: t.damping_ps, seed: t.seed },
     };
     let duration = duration_ps(cfg, &motion);
     let n = sys.atoms.len();
@@ -199,24 +181,10 @@ impl MdModel {
     /// Relaxes the workpiece at 0 K, puts the tip on the relaxed surface, then gives the atoms
     /// their initial temperature.
     pub fn prepare(&mut self, cfg: &Config) -> Result<()> {
-        let rep = fire(
-            &mut self.sys,
-            cfg.relax.force_tolerance_ev_per_a,
-            cfg.relax.max_iterations,
-        )?;
+        let rep = fire(&mut self.sys, cfg.relax.force_tolerance_ev_per_a, cfg.relax.max_iterations)?;
         self.relax = Some(rep);
-        self.surface_y = self
-            .sys
-            .atoms
-            .x
-            .iter()
-            .map(|p| p.y)
-            .fold(f64::MIN, f64::max);
-        create_velocities(
-            &mut self.sys.atoms,
-            cfg.temperature.initial_k,
-            cfg.temperature.seed,
-        );
+        self.surface_y = self.sys.atoms.x.iter().map(|p| p.y).fold(f64::MIN, f64::max);
+        create_velocities(&mut self.sys.atoms, cfg.temperature.initial_k, cfg.temperature.seed);
         self.sys.compute_forces();
         Ok(())
     }

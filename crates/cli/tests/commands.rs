@@ -8,39 +8,18 @@ fn bin() -> Command {
 }
 
 fn data(p: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../tests/data")
-        .join(p)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/data").join(p)
 }
 
 fn json(out: &std::process::Output) -> serde_json::Value {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
 #[test]
 fn lattice_prints_the_relaxed_lattice() {
-    let v = json(
-        &bin()
-            .args(["lattice", "--potential", "builtin:Cu-zjw04"])
-            .output()
-            .unwrap(),
-    );
-    for k in [
-        "r0_A",
-        "energy_eV",
-        "C11",
-        "C12",
-        "C66",
-        "C11_N_per_m",
-        "C12_N_per_m",
-        "C66_N_per_m",
-        "nu",
-    ] {
+    let v = json(&bin().args(["lattice", "--potential", "builtin:Cu-zjw04"]).output().unwrap());
+    for k in ["r0_A", "energy_eV", "C11", "C12", "C66", "C11_N_per_m", "C12_N_per_m", "C66_N_per_m", "nu"] {
         assert!(v[k].is_f64(), "missing {k}");
     }
     assert!((v["r0_A"].as_f64().unwrap() - 2.44793).abs() < 1e-4);
@@ -48,28 +27,17 @@ fn lattice_prints_the_relaxed_lattice() {
     assert!((v["C11_N_per_m"].as_f64().unwrap() / c11 - 16.02176634).abs() < 1e-9);
     let nu = v["C12"].as_f64().unwrap() / (c11 + v["C12"].as_f64().unwrap());
     assert!((v["nu"].as_f64().unwrap() - nu).abs() < 1e-15);
-    let u3 = json(
-        &bin()
-            .args(["lattice", "--potential"])
-            .arg(data("potentials/Cu_u3.eam"))
-            .output()
-            .unwrap(),
-    );
+    let u3 = json(&bin().args(["lattice", "--potential"]).arg(data("potentials/Cu_u3.eam")).output().unwrap());
     assert!((u3["r0_A"].as_f64().unwrap() - 2.46052).abs() < 1e-4);
 }
 
 #[test]
 fn forces_round_trips_extended_xyz_and_matches_lammps() {
     // the LAMMPS reference "surface" configuration, written as extended XYZ
-    let mut frame = nanoindent_io::lammps_dump::read(&data("lammps/ref_surface_u3.dump"))
-        .unwrap()
-        .remove(0);
+    let mut frame = nanoindent_io::lammps_dump::read(&data("lammps/ref_surface_u3.dump")).unwrap().remove(0);
     frame.sort_by_id();
     let (x, y) = (frame.column("x").unwrap(), frame.column("y").unwrap());
-    let (lx, ly) = (
-        frame.bounds[0].1 - frame.bounds[0].0,
-        frame.bounds[1].1 - frame.bounds[1].0,
-    );
+    let (lx, ly) = (frame.bounds[0].1 - frame.bounds[0].0, frame.bounds[1].1 - frame.bounds[1].0);
     let mut text = format!(
         "{}\nLattice=\"{lx} 0 0 0 {ly} 0 0 0 1\" Origin=\"{} {} -0.5\" Properties=species:S:1:pos:R:3 pbc=\"T F T\"\n",
         x.len(),
@@ -92,27 +60,16 @@ fn forces_round_trips_extended_xyz_and_matches_lammps() {
         .arg(&outp)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let total: f64 = String::from_utf8_lossy(&out.stdout).trim().parse().unwrap();
     let e_ref: f64 = frame.column("c_pe").unwrap().iter().sum();
     assert!((total - e_ref).abs() < 1e-8, "{total} vs {e_ref}");
     let written = std::fs::read_to_string(&outp).unwrap();
     let header = written.lines().nth(1).unwrap();
-    assert!(
-        header.contains("forces:R:3") && header.contains("energies:R:1"),
-        "{header}"
-    );
+    assert!(header.contains("forces:R:3") && header.contains("energies:R:1"), "{header}");
     let fx = frame.column("fx").unwrap();
     for (k, line) in written.lines().skip(2).enumerate() {
-        let w: Vec<f64> = line
-            .split_whitespace()
-            .skip(1)
-            .map(|s| s.parse().unwrap())
-            .collect();
+        let w: Vec<f64> = line.split_whitespace().skip(1).map(|s| s.parse().unwrap()).collect();
         assert!((w[3] - fx[k]).abs() < 1e-6, "atom {k}");
         assert_eq!(w[2], 0.25, "z is kept as given");
     }
@@ -124,28 +81,12 @@ fn forces_reports_a_bad_input_clearly() {
     let dir = std::env::temp_dir().join(format!("nanoindent-badxyz-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let inp = dir.join("bad.xyz");
-    std::fs::write(
-        &inp,
-        "2\nProperties=species:S:1:pos:R:3\nCu 0 0 0\nCu 1.0 oops 0\n",
-    )
-    .unwrap();
-    let out = bin()
-        .args(["forces", "--input"])
-        .arg(&inp)
-        .arg("--output")
-        .arg(dir.join("o.xyz"))
-        .output()
-        .unwrap();
+    std::fs::write(&inp, "2\nProperties=species:S:1:pos:R:3\nCu 0 0 0\nCu 1.0 oops 0\n").unwrap();
+    let out = bin().args(["forces", "--input"]).arg(&inp).arg("--output").arg(dir.join("o.xyz")).output().unwrap();
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        err.contains("bad.xyz, line 4") && err.contains("'oops'"),
-        "{err}"
-    );
-    let out = bin()
-        .args(["lattice", "--potential", "/no/such/file.eam"])
-        .output()
-        .unwrap();
+    assert!(err.contains("bad.xyz, line 4") && err.contains("'oops'"), "{err}");
+    let out = bin().args(["lattice", "--potential", "/no/such/file.eam"]).output().unwrap();
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("/no/such/file.eam"));
     std::fs::remove_dir_all(&dir).ok();
@@ -153,21 +94,8 @@ fn forces_reports_a_bad_input_clearly() {
 
 #[test]
 fn bench_md_prints_one_json_line() {
-    let out = bin()
-        .args([
-            "--threads",
-            "1",
-            "bench",
-            "md",
-            "--nx",
-            "20",
-            "--ny",
-            "20",
-            "--steps",
-            "20",
-        ])
-        .output()
-        .unwrap();
+    let out =
+        bin().args(["--threads", "1", "bench", "md", "--nx", "20", "--ny", "20", "--steps", "20"]).output().unwrap();
     let v = json(&out);
     assert_eq!(v["atoms"].as_u64(), Some(400));
     assert_eq!(v["steps"].as_u64(), Some(20));
@@ -182,33 +110,12 @@ fn the_written_builtin_potential_reads_back_identically() {
     let dir = std::env::temp_dir().join(format!("nanoindent-pot-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let f = dir.join("zjw.eam.alloy");
-    assert!(
-        bin()
-            .args(["potential", "--write"])
-            .arg(&f)
-            .status()
-            .unwrap()
-            .success()
-    );
-    let a = json(
-        &bin()
-            .args(["lattice", "--potential", "builtin:Cu-zjw04"])
-            .output()
-            .unwrap(),
-    );
-    let b = json(
-        &bin()
-            .args(["lattice", "--potential"])
-            .arg(&f)
-            .output()
-            .unwrap(),
-    );
+    assert!(bin().args(["potential", "--write"]).arg(&f).status().unwrap().success());
+    let a = json(&bin().args(["lattice", "--potential", "builtin:Cu-zjw04"]).output().unwrap());
+    let b = json(&bin().args(["lattice", "--potential"]).arg(&f).output().unwrap());
     assert_eq!(a["C11"], b["C11"]);
     assert_eq!(a["r0_A"], b["r0_A"]);
     // and it is the file the LAMMPS references were made with
-    assert_eq!(
-        std::fs::read(&f).unwrap(),
-        std::fs::read(data("lammps/Cu_zjw04_builtin.eam.alloy")).unwrap()
-    );
+    assert_eq!(std::fs::read(&f).unwrap(), std::fs::read(data("lammps/Cu_zjw04_builtin.eam.alloy")).unwrap());
     std::fs::remove_dir_all(&dir).ok();
 }

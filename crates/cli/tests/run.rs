@@ -33,18 +33,9 @@ fn good_configs_pass_check() {
     assert!(files.len() >= 4);
     for f in files {
         let o = bin().arg("check").arg(&f).output().unwrap();
-        assert!(
-            o.status.success(),
-            "{}: {}",
-            f.display(),
-            String::from_utf8_lossy(&o.stderr)
-        );
+        assert!(o.status.success(), "{}: {}", f.display(), String::from_utf8_lossy(&o.stderr));
         let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-        assert!(
-            v["atoms"].as_u64().unwrap() > 0 && v["steps"].as_u64().unwrap() > 0,
-            "{}",
-            f.display()
-        );
+        assert!(v["atoms"].as_u64().unwrap() > 0 && v["steps"].as_u64().unwrap() > 0, "{}", f.display());
     }
 }
 
@@ -54,36 +45,16 @@ fn bad_configs_fail_with_their_message_and_write_nothing() {
     assert!(files.len() >= 10);
     for f in files {
         let text = std::fs::read_to_string(&f).unwrap();
-        let expected = text
-            .lines()
-            .next()
-            .unwrap()
-            .strip_prefix("# error: ")
-            .expect("first line: # error: TEXT")
-            .trim();
+        let expected =
+            text.lines().next().unwrap().strip_prefix("# error: ").expect("first line: # error: TEXT").trim();
         let o = bin().arg("check").arg(&f).output().unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(!o.status.success(), "{} was accepted", f.display());
-        assert!(
-            err.contains(expected),
-            "{}: expected '{expected}' in:\n{err}",
-            f.display()
-        );
+        assert!(err.contains(expected), "{}: expected '{expected}' in:\n{err}", f.display());
         let out = tmp("bad");
-        let o = bin()
-            .arg("run")
-            .arg(&f)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
+        let o = bin().arg("run").arg(&f).arg("--out").arg(&out).output().unwrap();
         assert!(!o.status.success());
-        assert!(
-            !out.exists(),
-            "{}: a refused run wrote {}",
-            f.display(),
-            out.display()
-        );
+        assert!(!out.exists(), "{}: a refused run wrote {}", f.display(), out.display());
     }
 }
 
@@ -91,12 +62,7 @@ fn bad_configs_fail_with_their_message_and_write_nothing() {
 fn every_shipped_scenario_passes_check() {
     for f in toml_files(&root().join("scenarios")) {
         let o = bin().arg("check").arg(&f).output().unwrap();
-        assert!(
-            o.status.success(),
-            "{}: {}",
-            f.display(),
-            String::from_utf8_lossy(&o.stderr)
-        );
+        assert!(o.status.success(), "{}: {}", f.display(), String::from_utf8_lossy(&o.stderr));
     }
 }
 
@@ -127,10 +93,7 @@ fn a_run_leaves_its_files_and_never_overwrites() {
         "config.toml",
         "log.txt",
     ] {
-        assert!(
-            out.join(f).metadata().map(|m| m.len() > 0).unwrap_or(false),
-            "missing {f}"
-        );
+        assert!(out.join(f).metadata().map(|m| m.len() > 0).unwrap_or(false), "missing {f}");
     }
     let csv = std::fs::read_to_string(out.join("load_depth.csv")).unwrap();
     assert!(csv.starts_with("step,time_ps,depth_A,load_nN,load_N_per_m"));
@@ -138,36 +101,20 @@ fn a_run_leaves_its_files_and_never_overwrites() {
     assert!(thermo.starts_with("step,time_ps,temperature_K,potential_eV,kinetic_eV"));
     let png = std::fs::read(out.join("load_depth.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
-    let s: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
-    for k in [
-        "max_load_nN",
-        "first_load_drop",
-        "atom_steps_per_s",
-        "wall_time_s",
-    ] {
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    for k in ["max_load_nN", "first_load_drop", "atom_steps_per_s", "wall_time_s"] {
         assert!(s.get(k).is_some(), "summary lacks {k}");
     }
     assert!(s["max_load_nN"].as_f64().unwrap() > 0.0);
     // the resolved config runs again as it is
-    let o = bin()
-        .arg("check")
-        .arg(out.join("config.toml"))
-        .output()
-        .unwrap();
+    let o = bin().arg("check").arg(out.join("config.toml")).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     // the dump has the columns OVITO needs
     let dump = std::fs::read_to_string(out.join("atoms.lammpstrj")).unwrap();
     assert!(dump.contains("ITEM: ATOMS id type x y z vx vy c_pe c_csp"));
     assert!(dump.matches("ITEM: TIMESTEP").count() >= 3);
     // a second run into the same folder is refused
-    let o = bin()
-        .arg("run")
-        .arg("--out")
-        .arg(&out)
-        .args(["--set", "run.duration_ps=0.1"])
-        .output()
-        .unwrap();
+    let o = bin().arg("run").arg("--out").arg(&out).args(["--set", "run.duration_ps=0.1"]).output().unwrap();
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("never overwrites"));
     std::fs::remove_dir_all(&out).ok();

@@ -51,11 +51,7 @@ mod tests {
     #[test]
     fn noise_narrower_than_the_window_is_not_a_drop() {
         let d: Vec<f64> = (0..400).map(|k| k as f64 * 0.02).collect();
-        let l: Vec<f64> = d
-            .iter()
-            .enumerate()
-            .map(|(k, x)| 2.0 * x + if k % 2 == 0 { 0.4 } else { -0.4 })
-            .collect();
+        let l: Vec<f64> = d.iter().enumerate().map(|(k, x)| 2.0 * x + if k % 2 == 0 { 0.4 } else { -0.4 }).collect();
         assert_eq!(first_load_drop(&d, &l), None);
     }
 }

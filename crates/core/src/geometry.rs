@@ -19,11 +19,7 @@ pub struct Sym2 {
 
 impl Sym2 {
     /// The zero tensor.
-    pub const ZERO: Sym2 = Sym2 {
-        xx: 0.0,
-        yy: 0.0,
-        xy: 0.0,
-    };
+    pub const ZERO: Sym2 = Sym2 { xx: 0.0, yy: 0.0, xy: 0.0 };
 
     /// Builds a tensor from its components.
     pub const fn new(xx: f64, yy: f64, xy: f64) -> Self {
@@ -32,20 +28,12 @@ impl Sym2 {
 
     /// The symmetric part of a general matrix, ½(A + Aᵀ).
     pub fn sym(a: Mat2) -> Self {
-        Sym2 {
-            xx: a.x_axis.x,
-            yy: a.y_axis.y,
-            xy: 0.5 * (a.y_axis.x + a.x_axis.y),
-        }
+        Sym2 { xx: a.x_axis.x, yy: a.y_axis.y, xy: 0.5 * (a.y_axis.x + a.x_axis.y) }
     }
 
     /// The symmetric outer product ½(a⊗b + b⊗a).
     pub fn sym_outer(a: Vec2, b: Vec2) -> Self {
-        Sym2 {
-            xx: a.x * b.x,
-            yy: a.y * b.y,
-            xy: 0.5 * (a.x * b.y + a.y * b.x),
-        }
+        Sym2 { xx: a.x * b.x, yy: a.y * b.y, xy: 0.5 * (a.x * b.y + a.y * b.x) }
     }
 
     /// Trace.

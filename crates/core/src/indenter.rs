@@ -42,10 +42,7 @@ impl Shape {
                 let n = if r > 0.0 { q / r } else { Vec2::new(0.0, -1.0) };
                 Some((radius_a - r, n))
             }
-            Shape::Wedge {
-                included_angle_deg,
-                tip_radius_a,
-            } => {
+            Shape::Wedge { included_angle_deg, tip_radius_a } => {
                 let alpha = 0.5 * included_angle_deg.to_radians(); // face angle from the axis
                 let (sa, ca) = alpha.sin_cos();
                 // the sharp apex lies below the rounded tip by ρ/sin α − ρ
@@ -74,11 +71,7 @@ impl Shape {
                         return Some((rho - r, n));
                     }
                 }
-                if s_r > s_l {
-                    Some((-s_r, n_r))
-                } else {
-                    Some((-s_l, n_l))
-                }
+                if s_r > s_l { Some((-s_r, n_r)) } else { Some((-s_l, n_l)) }
             }
         }
     }
@@ -89,10 +82,7 @@ impl Shape {
             Shape::Cylinder { radius_a } => {
                 (dx.abs() <= radius_a).then(|| radius_a - (radius_a * radius_a - dx * dx).sqrt())
             }
-            Shape::Wedge {
-                included_angle_deg,
-                tip_radius_a: rho,
-            } => {
+            Shape::Wedge { included_angle_deg, tip_radius_a: rho } => {
                 let alpha = 0.5 * included_angle_deg.to_radians();
                 let (sa, ca) = alpha.sin_cos();
                 let x_t = rho * ca; // horizontal offset of the tangent points
@@ -126,24 +116,15 @@ mod tests {
 
     #[test]
     fn sharp_wedge_pushes_along_the_nearer_face() {
-        let s = Shape::Wedge {
-            included_angle_deg: 120.0,
-            tip_radius_a: 0.0,
-        };
+        let s = Shape::Wedge { included_angle_deg: 120.0, tip_radius_a: 0.0 };
         let tip = Vec2::ZERO;
         // a point right of the axis, above the right face (30° from horizontal)
         let p = Vec2::new(2.0, 2.0);
         let (d, n) = s.penetration(tip, p).unwrap();
         assert!((n - Vec2::new(0.5, -(3f64.sqrt()) / 2.0)).length() < 1e-12);
         let q = p + n * d;
-        assert!(
-            (q.y - q.x * (30f64.to_radians()).tan()).abs() < 1e-12,
-            "ends on the face"
-        );
-        assert!(
-            s.penetration(tip, Vec2::new(2.0, 1.0)).is_none(),
-            "below the face"
-        );
+        assert!((q.y - q.x * (30f64.to_radians()).tan()).abs() < 1e-12, "ends on the face");
+        assert!(s.penetration(tip, Vec2::new(2.0, 1.0)).is_none(), "below the face");
         // symmetric on the left
         let (d2, n2) = s.penetration(tip, Vec2::new(-2.0, 2.0)).unwrap();
         assert!((d2 - d).abs() < 1e-12 && (n2.x + n.x).abs() < 1e-12);
@@ -151,10 +132,7 @@ mod tests {
 
     #[test]
     fn rounded_wedge_is_smooth_and_tangent_to_its_faces() {
-        let s = Shape::Wedge {
-            included_angle_deg: 120.0,
-            tip_radius_a: 5.0,
-        };
+        let s = Shape::Wedge { included_angle_deg: 120.0, tip_radius_a: 5.0 };
         let tip = Vec2::ZERO;
         // on the axis just above the tip: circle region, normal straight down
         let (d, n) = s.penetration(tip, Vec2::new(0.0, 0.3)).unwrap();
@@ -167,14 +145,8 @@ mod tests {
         // points just inside the profile penetrate a little, just outside not at all
         for &x in &[0.0, 1.0, 3.0, 6.0, 12.0] {
             let h = s.profile(x).unwrap();
-            assert!(
-                s.penetration(tip, Vec2::new(x, h + 1e-6)).is_some(),
-                "x = {x}"
-            );
-            assert!(
-                s.penetration(tip, Vec2::new(x, h - 1e-6)).is_none(),
-                "x = {x}"
-            );
+            assert!(s.penetration(tip, Vec2::new(x, h + 1e-6)).is_some(), "x = {x}");
+            assert!(s.penetration(tip, Vec2::new(x, h - 1e-6)).is_none(), "x = {x}");
         }
     }
 }

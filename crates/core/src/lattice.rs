@@ -32,10 +32,7 @@ impl TriangularLattice {
     /// Position of site (i, j): column i in row j, rows alternately shifted by r0/2.
     pub fn site(&self, i: i64, j: i64) -> Vec2 {
         let shift = if j.rem_euclid(2) == 1 { 0.5 } else { 0.0 };
-        Vec2::new(
-            (i as f64 + shift) * self.r0_a,
-            j as f64 * self.row_spacing(),
-        )
+        Vec2::new((i as f64 + shift) * self.r0_a, j as f64 * self.row_spacing())
     }
 
     /// Sites of a rectangular block of `nx` atoms per row and `ny` rows, row by row from the bottom
@@ -73,11 +70,7 @@ impl TriangularLattice {
 
     /// The three slip systems at 0°, 60° and 120°.
     pub fn slip_systems(&self) -> [SlipSystem; 3] {
-        [
-            SlipSystem::new(0.0),
-            SlipSystem::new(60.0),
-            SlipSystem::new(120.0),
-        ]
+        [SlipSystem::new(0.0), SlipSystem::new(60.0), SlipSystem::new(120.0)]
     }
 }
 
@@ -96,11 +89,7 @@ impl SlipSystem {
     /// The slip system whose slip direction is at `angle_deg` degrees from x.
     pub fn new(angle_deg: f64) -> Self {
         let t = angle_deg.to_radians();
-        SlipSystem {
-            angle_deg,
-            s: Vec2::new(t.cos(), t.sin()),
-            m: Vec2::new(-t.sin(), t.cos()),
-        }
+        SlipSystem { angle_deg, s: Vec2::new(t.cos(), t.sin()), m: Vec2::new(-t.sin(), t.cos()) }
     }
 }
 
@@ -130,11 +119,7 @@ mod tests {
             assert!(nn.iter().any(|r| (*r + b).length() < 1e-12));
             assert!(sys.s.dot(sys.m).abs() < 1e-15);
             // the slip-plane spacing is the row spacing for every system
-            let d = nn
-                .iter()
-                .map(|r| r.dot(sys.m).abs())
-                .filter(|x| *x > 1e-9)
-                .fold(f64::MAX, f64::min);
+            let d = nn.iter().map(|r| r.dot(sys.m).abs()).filter(|x| *x > 1e-9).fold(f64::MAX, f64::min);
             assert!((d - lat.row_spacing()).abs() < 1e-12);
         }
     }

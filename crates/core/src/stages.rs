@@ -32,12 +32,7 @@ pub struct Motion {
 impl Motion {
     /// Starts at depth 0 with the first stage.
     pub fn new(stages: Vec<Stage>) -> Self {
-        Motion {
-            stages,
-            current: 0,
-            stage_time: 0.0,
-            depth_a: 0.0,
-        }
+        Motion { stages, current: 0, stage_time: 0.0, depth_a: 0.0 }
     }
 
     /// True when every stage is done.
@@ -52,9 +47,7 @@ impl Motion {
 
     /// Velocity of the current stage, Å/ps (0 when finished).
     pub fn velocity(&self) -> f64 {
-        self.stages
-            .get(self.current)
-            .map_or(0.0, |s| s.velocity_a_per_ps)
+        self.stages.get(self.current).map_or(0.0, |s| s.velocity_a_per_ps)
     }
 
     /// Advances by `dt` ps; a depth target is met exactly (the last move is shortened), and
@@ -133,18 +126,9 @@ mod tests {
 
     fn load_hold_unload() -> Motion {
         Motion::new(vec![
-            Stage {
-                velocity_a_per_ps: 0.72,
-                until: StageEnd::Depth(10.0),
-            },
-            Stage {
-                velocity_a_per_ps: 0.0,
-                until: StageEnd::Duration(2.0),
-            },
-            Stage {
-                velocity_a_per_ps: -0.72,
-                until: StageEnd::Depth(0.0),
-            },
+            Stage { velocity_a_per_ps: 0.72, until: StageEnd::Depth(10.0) },
+            Stage { velocity_a_per_ps: 0.0, until: StageEnd::Duration(2.0) },
+            Stage { velocity_a_per_ps: -0.72, until: StageEnd::Depth(0.0) },
         ])
     }
 
@@ -163,10 +147,7 @@ mod tests {
         assert_eq!(max_depth, 10.0, "the depth target is met exactly");
         assert!(m.depth_a.abs() < 1e-12);
         // 13.889 ps + 2 ps + 13.889 ps at 2 fs
-        assert!(
-            (steps as f64 - m.total_duration() / dt).abs() <= 3.0,
-            "{steps}"
-        );
+        assert!((steps as f64 - m.total_duration() / dt).abs() <= 3.0, "{steps}");
     }
 
     #[test]

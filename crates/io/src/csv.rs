@@ -16,10 +16,7 @@ impl CsvWriter {
     pub fn create(path: &Path, columns: &[&str]) -> std::io::Result<Self> {
         let mut out = BufWriter::new(File::create(path)?);
         writeln!(out, "{}", columns.join(","))?;
-        Ok(CsvWriter {
-            out,
-            columns: columns.len(),
-        })
+        Ok(CsvWriter { out, columns: columns.len() })
     }
 
     /// Appends one row of numbers (full precision, shortest round-trip form).

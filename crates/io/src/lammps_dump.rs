@@ -44,8 +44,7 @@ pub fn parse(file: &str, text: &str) -> Result<Vec<DumpFrame>, FormatError> {
     let mut frames = Vec::new();
     let mut k = 0;
     let num = |k: usize, s: &str| -> Result<f64, FormatError> {
-        s.parse()
-            .map_err(|_| err(k + 1, "a number", &format!("'{s}'")))
+        s.parse().map_err(|_| err(k + 1, "a number", &format!("'{s}'")))
     };
     while k < lines.len() {
         if lines[k].trim().is_empty() {
@@ -57,16 +56,8 @@ pub fn parse(file: &str, text: &str) -> Result<Vec<DumpFrame>, FormatError> {
             return Err(err(k + 1, "ITEM: TIMESTEP", lines[k]));
         }
         f.timestep = num(k + 1, lines.get(k + 1).unwrap_or(&"").trim())? as u64;
-        if !lines
-            .get(k + 2)
-            .unwrap_or(&"")
-            .starts_with("ITEM: NUMBER OF ATOMS")
-        {
-            return Err(err(
-                k + 3,
-                "ITEM: NUMBER OF ATOMS",
-                lines.get(k + 2).unwrap_or(&"end of file"),
-            ));
+        if !lines.get(k + 2).unwrap_or(&"").starts_with("ITEM: NUMBER OF ATOMS") {
+            return Err(err(k + 3, "ITEM: NUMBER OF ATOMS", lines.get(k + 2).unwrap_or(&"end of file")));
         }
         let n = num(k + 3, lines.get(k + 3).unwrap_or(&"").trim())? as usize;
         let bb = lines.get(k + 4).unwrap_or(&"");
@@ -76,17 +67,9 @@ pub fn parse(file: &str, text: &str) -> Result<Vec<DumpFrame>, FormatError> {
         let flags: Vec<&str> = bb["ITEM: BOX BOUNDS".len()..].split_whitespace().collect();
         for d in 0..3 {
             f.boundary[d] = flags.get(d).unwrap_or(&"pp").to_string();
-            let w: Vec<&str> = lines
-                .get(k + 5 + d)
-                .unwrap_or(&"")
-                .split_whitespace()
-                .collect();
+            let w: Vec<&str> = lines.get(k + 5 + d).unwrap_or(&"").split_whitespace().collect();
             if w.len() < 2 {
-                return Err(err(
-                    k + 6 + d,
-                    "box bounds 'lo hi'",
-                    lines.get(k + 5 + d).unwrap_or(&"end of file"),
-                ));
+                return Err(err(k + 6 + d, "box bounds 'lo hi'", lines.get(k + 5 + d).unwrap_or(&"end of file")));
             }
             f.bounds[d] = (num(k + 5 + d, w[0])?, num(k + 5 + d, w[1])?);
         }
@@ -94,23 +77,14 @@ pub fn parse(file: &str, text: &str) -> Result<Vec<DumpFrame>, FormatError> {
         if !head.starts_with("ITEM: ATOMS") {
             return Err(err(k + 9, "ITEM: ATOMS", head));
         }
-        f.columns = head["ITEM: ATOMS".len()..]
-            .split_whitespace()
-            .map(String::from)
-            .collect();
+        f.columns = head["ITEM: ATOMS".len()..].split_whitespace().map(String::from).collect();
         for a in 0..n {
             let li = k + 9 + a;
-            let line = lines
-                .get(li)
-                .ok_or_else(|| err(li + 1, &format!("{n} atom lines"), "end of file"))?;
+            let line = lines.get(li).ok_or_else(|| err(li + 1, &format!("{n} atom lines"), "end of file"))?;
             let row: Result<Vec<f64>, _> = line.split_whitespace().map(|w| num(li, w)).collect();
             let row = row?;
             if row.len() != f.columns.len() {
-                return Err(err(
-                    li + 1,
-                    &format!("{} columns", f.columns.len()),
-                    &format!("{} columns", row.len()),
-                ));
+                return Err(err(li + 1, &format!("{} columns", f.columns.len()), &format!("{} columns", row.len())));
             }
             f.rows.push(row);
         }
@@ -123,10 +97,7 @@ pub fn parse(file: &str, text: &str) -> Result<Vec<DumpFrame>, FormatError> {
 /// Reads all frames of a dump file.
 pub fn read(path: &std::path::Path) -> Result<Vec<DumpFrame>, FormatError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| FormatError::Io {
-        file: file.clone(),
-        source,
-    })?;
+    let text = std::fs::read_to_string(path).map_err(|source| FormatError::Io { file: file.clone(), source })?;
     parse(&file, &text)
 }
 
@@ -138,9 +109,7 @@ pub struct DumpWriter {
 impl DumpWriter {
     /// Creates the file.
     pub fn create(path: &std::path::Path) -> std::io::Result<Self> {
-        Ok(DumpWriter {
-            out: std::io::BufWriter::new(std::fs::File::create(path)?),
-        })
+        Ok(DumpWriter { out: std::io::BufWriter::new(std::fs::File::create(path)?) })
     }
 
     /// Writes one frame: box bounds with boundary flags (e.g. "pp", "ss"), column names and rows
@@ -155,16 +124,8 @@ impl DumpWriter {
     ) -> std::io::Result<()> {
         use std::io::Write;
         let o = &mut self.out;
-        writeln!(
-            o,
-            "ITEM: TIMESTEP\n{timestep}\nITEM: NUMBER OF ATOMS\n{}",
-            rows.len()
-        )?;
-        writeln!(
-            o,
-            "ITEM: BOX BOUNDS {} {} {}",
-            boundary[0], boundary[1], boundary[2]
-        )?;
+        writeln!(o, "ITEM: TIMESTEP\n{timestep}\nITEM: NUMBER OF ATOMS\n{}", rows.len())?;
+        writeln!(o, "ITEM: BOX BOUNDS {} {} {}", boundary[0], boundary[1], boundary[2])?;
         for (lo, hi) in bounds {
             writeln!(o, "{lo} {hi}")?;
         }

@@ -105,39 +105,18 @@ where
 }
 
 /// Writes `stem.png` and `stem.svg` with the given curves, title and axis labels.
-pub fn line_plot(
-    stem: &Path,
-    title: &str,
-    x_label: &str,
-    y_label: &str,
-    series: &[Series],
-) -> Result<(), PlotError> {
+pub fn line_plot(stem: &Path, title: &str, x_label: &str, y_label: &str, series: &[Series]) -> Result<(), PlotError> {
     register_font();
     let png = stem.with_extension("png");
     let svg = stem.with_extension("svg");
-    let err = |f: &Path, m: String| PlotError {
-        file: f.display().to_string(),
-        message: m,
-    };
+    let err = |f: &Path, m: String| PlotError { file: f.display().to_string(), message: m };
     // draw to temporary names, then rename: a crash never leaves a torn picture
     let png_tmp = stem.with_extension("tmp.png");
     let svg_tmp = stem.with_extension("tmp.svg");
-    draw(
-        BitMapBackend::new(&png_tmp, (960, 640)).into_drawing_area(),
-        title,
-        x_label,
-        y_label,
-        series,
-    )
-    .map_err(|m| err(&png, m))?;
-    draw(
-        SVGBackend::new(&svg_tmp, (960, 640)).into_drawing_area(),
-        title,
-        x_label,
-        y_label,
-        series,
-    )
-    .map_err(|m| err(&svg, m))?;
+    draw(BitMapBackend::new(&png_tmp, (960, 640)).into_drawing_area(), title, x_label, y_label, series)
+        .map_err(|m| err(&png, m))?;
+    draw(SVGBackend::new(&svg_tmp, (960, 640)).into_drawing_area(), title, x_label, y_label, series)
+        .map_err(|m| err(&svg, m))?;
     std::fs::rename(&png_tmp, &png).map_err(|e| err(&png, e.to_string()))?;
     std::fs::rename(&svg_tmp, &svg).map_err(|e| err(&svg, e.to_string()))?;
     Ok(())

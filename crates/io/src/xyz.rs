@@ -83,11 +83,7 @@ pub fn parse_properties(s: &str) -> Option<Vec<Property>> {
         .map(|c| {
             let kind = c[1].chars().next()?.to_ascii_uppercase();
             let count = c[2].parse().ok()?;
-            Some(Property {
-                name: c[0].to_string(),
-                kind,
-                count,
-            })
+            Some(Property { name: c[0].to_string(), kind, count })
         })
         .collect()
 }
@@ -102,37 +98,18 @@ pub fn parse(file: &str, text: &str) -> Result<XyzFrame, FormatError> {
     };
     let mut lines = text.lines();
     let first = lines.next().unwrap_or("");
-    let n: usize = first
-        .trim()
-        .parse()
-        .map_err(|_| err(1, "the number of atoms", &format!("'{}'", first.trim())))?;
-    let comment = lines.next().ok_or_else(|| {
-        err(
-            2,
-            "the comment line with Lattice= and Properties=",
-            "end of file",
-        )
-    })?;
+    let n: usize = first.trim().parse().map_err(|_| err(1, "the number of atoms", &format!("'{}'", first.trim())))?;
+    let comment =
+        lines.next().ok_or_else(|| err(2, "the comment line with Lattice= and Properties=", "end of file"))?;
     let mut frame = XyzFrame::default();
     let mut props = vec![
-        Property {
-            name: "species".into(),
-            kind: 'S',
-            count: 1,
-        },
-        Property {
-            name: "pos".into(),
-            kind: 'R',
-            count: 3,
-        },
+        Property { name: "species".into(), kind: 'S', count: 1 },
+        Property { name: "pos".into(), kind: 'R', count: 3 },
     ];
     for (k, v) in parse_info(comment) {
         match k.to_ascii_lowercase().as_str() {
             "lattice" => {
-                let nums: Vec<f64> = v
-                    .split_whitespace()
-                    .filter_map(|w| w.parse().ok())
-                    .collect();
+                let nums: Vec<f64> = v.split_whitespace().filter_map(|w| w.parse().ok()).collect();
                 if nums.len() != 9 {
                     return Err(err(
                         2,
@@ -140,40 +117,27 @@ pub fn parse(file: &str, text: &str) -> Result<XyzFrame, FormatError> {
                         &format!("Lattice=\"{v}\""),
                     ));
                 }
-                frame.lattice = Some([
-                    [nums[0], nums[1], nums[2]],
-                    [nums[3], nums[4], nums[5]],
-                    [nums[6], nums[7], nums[8]],
-                ]);
+                frame.lattice =
+                    Some([[nums[0], nums[1], nums[2]], [nums[3], nums[4], nums[5]], [nums[6], nums[7], nums[8]]]);
             }
             "origin" => {
-                let nums: Vec<f64> = v
-                    .split_whitespace()
-                    .filter_map(|w| w.parse().ok())
-                    .collect();
+                let nums: Vec<f64> = v.split_whitespace().filter_map(|w| w.parse().ok()).collect();
                 if nums.len() != 3 {
                     return Err(err(2, "Origin=\"x y z\"", &format!("Origin=\"{v}\"")));
                 }
                 frame.origin = [nums[0], nums[1], nums[2]];
             }
             "pbc" => {
-                let flags: Vec<bool> = v
-                    .split_whitespace()
-                    .map(|w| matches!(w, "T" | "t" | "True" | "true" | "1"))
-                    .collect();
+                let flags: Vec<bool> =
+                    v.split_whitespace().map(|w| matches!(w, "T" | "t" | "True" | "true" | "1")).collect();
                 if flags.len() != 3 {
                     return Err(err(2, "pbc=\"T T F\" (3 flags)", &format!("pbc=\"{v}\"")));
                 }
                 frame.pbc = [flags[0], flags[1], flags[2]];
             }
             "properties" => {
-                props = parse_properties(&v).ok_or_else(|| {
-                    err(
-                        2,
-                        "Properties=name:type:count:…",
-                        &format!("Properties={v}"),
-                    )
-                })?;
+                props = parse_properties(&v)
+                    .ok_or_else(|| err(2, "Properties=name:type:count:…", &format!("Properties={v}")))?;
             }
             _ => frame.info.push((k, v)),
         }
@@ -189,32 +153,21 @@ pub fn parse(file: &str, text: &str) -> Result<XyzFrame, FormatError> {
         None
     };
     let ncols: usize = props.iter().map(|p| p.count).sum();
-    let species_col =
-        col_of("species").ok_or_else(|| err(2, "Properties with species:S:1", "no species"))?;
+    let species_col = col_of("species").ok_or_else(|| err(2, "Properties with species:S:1", "no species"))?;
     let pos_col = col_of("pos").ok_or_else(|| err(2, "Properties with pos:R:3", "no pos"))?;
     for k in 0..n {
         let line_no = k + 3;
-        let line = lines.next().ok_or_else(|| {
-            err(
-                line_no,
-                &format!("{n} atom lines"),
-                &format!("end of file after {k}"),
-            )
-        })?;
+        let line =
+            lines.next().ok_or_else(|| err(line_no, &format!("{n} atom lines"), &format!("end of file after {k}")))?;
         let w: Vec<&str> = line.split_whitespace().collect();
         if w.len() < ncols {
-            return Err(err(
-                line_no,
-                &format!("{ncols} columns"),
-                &format!("{} columns", w.len()),
-            ));
+            return Err(err(line_no, &format!("{ncols} columns"), &format!("{} columns", w.len())));
         }
         frame.species.push(w[species_col].to_string());
         let mut p = [0.0; 3];
         for (d, slot) in p.iter_mut().enumerate() {
-            *slot = w[pos_col + d]
-                .parse()
-                .map_err(|_| err(line_no, "a coordinate", &format!("'{}'", w[pos_col + d])))?;
+            *slot =
+                w[pos_col + d].parse().map_err(|_| err(line_no, "a coordinate", &format!("'{}'", w[pos_col + d])))?;
         }
         frame.pos.push(p);
     }
@@ -224,21 +177,13 @@ pub fn parse(file: &str, text: &str) -> Result<XyzFrame, FormatError> {
 /// Reads the first frame of an extended XYZ file.
 pub fn read(path: &std::path::Path) -> Result<XyzFrame, FormatError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| FormatError::Io {
-        file: file.clone(),
-        source,
-    })?;
+    let text = std::fs::read_to_string(path).map_err(|source| FormatError::Io { file: file.clone(), source })?;
     parse(&file, &text)
 }
 
 /// Writes a frame with per-atom forces (eV/Å, 3 components) and energies (eV); `energy_ev` is the
 /// total energy, written as `energy=` on the comment line.
-pub fn to_text_with_forces(
-    frame: &XyzFrame,
-    forces: &[[f64; 3]],
-    energies: &[f64],
-    energy_ev: f64,
-) -> String {
+pub fn to_text_with_forces(frame: &XyzFrame, forces: &[[f64; 3]], energies: &[f64], energy_ev: f64) -> String {
     use std::fmt::Write;
     let mut s = String::new();
     let _ = writeln!(s, "{}", frame.species.len());
@@ -248,11 +193,7 @@ pub fn to_text_with_forces(
         let _ = write!(comment, "Lattice=\"{}\" ", v.join(" "));
     }
     if frame.origin != [0.0; 3] {
-        let _ = write!(
-            comment,
-            "Origin=\"{} {} {}\" ",
-            frame.origin[0], frame.origin[1], frame.origin[2]
-        );
+        let _ = write!(comment, "Origin=\"{} {} {}\" ", frame.origin[0], frame.origin[1], frame.origin[2]);
     }
     let tf = |b: bool| if b { "T" } else { "F" };
     let _ = write!(
@@ -293,12 +234,7 @@ mod tests {
     #[test]
     fn written_frames_read_back() {
         let f = parse("s.xyz", SAMPLE).unwrap();
-        let t = to_text_with_forces(
-            &f,
-            &[[1.0, 2.0, 0.0], [-1.0, -2.0, 0.0]],
-            &[-2.5, -2.5],
-            -5.0,
-        );
+        let t = to_text_with_forces(&f, &[[1.0, 2.0, 0.0], [-1.0, -2.0, 0.0]], &[-2.5, -2.5], -5.0);
         let g = parse("t.xyz", &t).unwrap();
         assert_eq!(g.pos, f.pos);
         assert_eq!(g.pbc, f.pbc);

@@ -4,11 +4,7 @@ use std::time::Instant;
 fn main() {
     let eam = Eam::load("tests/data/potentials/Cu_u3.eam").unwrap();
     let lat = cauchy_born::lattice_properties(&eam).lattice();
-    let bx = SimBox::new(
-        Vec2::ZERO,
-        Vec2::new(200.0 * lat.r0_a, 200.0 * lat.row_spacing()),
-        [true, true],
-    );
+    let bx = SimBox::new(Vec2::ZERO, Vec2::new(200.0 * lat.r0_a, 200.0 * lat.row_spacing()), [true, true]);
     let mut atoms = Atoms::new(lat.block(200, 200), eam.mass_amu);
     velocity::create_velocities(&mut atoms, 300.0, 1);
     let mut sys = MdSystem::new(atoms, bx, eam, 1.0, 0.002).unwrap();

@@ -47,11 +47,8 @@ fn unit_vectors(eam: &Eam, a_min: f64) -> Vec<Vec2> {
 /// deformed by `f`.
 pub fn energy_and_stress(eam: &Eam, a: f64, f: Mat2) -> (f64, f64, Sym2) {
     let rc2 = eam.cutoff_sq();
-    let vecs: Vec<Vec2> = unit_vectors(eam, a)
-        .into_iter()
-        .map(|u| f * (u * a))
-        .filter(|r| r.length_squared() < rc2)
-        .collect();
+    let vecs: Vec<Vec2> =
+        unit_vectors(eam, a).into_iter().map(|u| f * (u * a)).filter(|r| r.length_squared() < rc2).collect();
     let rho: f64 = vecs.iter().map(|r| eam.density(r.length())).sum();
     let (emb, fp) = eam.embed(rho);
     let mut e = emb;
@@ -90,11 +87,7 @@ pub fn lattice_properties(eam: &Eam) -> LatticeProperties {
         prev = r;
         a = next;
     }
-    assert!(
-        hi > 0.0,
-        "no stress-free triangular lattice found for {}",
-        eam.source
-    );
+    assert!(hi > 0.0, "no stress-free triangular lattice found for {}", eam.source);
     for _ in 0..200 {
         let mid = 0.5 * (lo + hi);
         if residual(eam, mid) > 0.0 {
@@ -110,10 +103,7 @@ pub fn lattice_properties(eam: &Eam) -> LatticeProperties {
     let (energy, rho, _) = energy_and_stress(eam, r0, Mat2::IDENTITY);
     let h = 1e-5;
     let strained = |exx: f64, eyy: f64, gxy: f64| -> Sym2 {
-        let f = Mat2::from_cols(
-            Vec2::new(1.0 + exx, 0.5 * gxy),
-            Vec2::new(0.5 * gxy, 1.0 + eyy),
-        );
+        let f = Mat2::from_cols(Vec2::new(1.0 + exx, 0.5 * gxy), Vec2::new(0.5 * gxy, 1.0 + eyy));
         energy_and_stress(eam, r0, f).2
     };
     let dxx = (strained(h, 0.0, 0.0) - strained(-h, 0.0, 0.0)) * (0.5 / h);

@@ -39,8 +39,7 @@ pub fn centro_symmetry(atoms: &Atoms, nl: &NeighborList, r0_a: f64) -> Vec<f64> 
             sums.sort_by(f64::total_cmp);
             let missing = 6 - nb.len();
             // atoms with fewer than six neighbours (surfaces): count each missing one as a full bond
-            let csp: f64 =
-                sums.iter().take(nb.len() / 2).sum::<f64>() + missing as f64 * r0_a * r0_a;
+            let csp: f64 = sums.iter().take(nb.len() / 2).sum::<f64>() + missing as f64 * r0_a * r0_a;
             csp / (r0_a * r0_a)
         })
         .collect()
@@ -59,21 +58,13 @@ mod tests {
         for p in x.iter_mut() {
             *p = Vec2::new(p.x * 1.03, p.y * 0.98); // homogeneous strain
         }
-        let bx = SimBox::new(
-            Vec2::ZERO,
-            Vec2::new(12.0 * 2.5 * 1.03, 12.0 * lat.row_spacing() * 0.98),
-            [true, true],
-        );
+        let bx = SimBox::new(Vec2::ZERO, Vec2::new(12.0 * 2.5 * 1.03, 12.0 * lat.row_spacing() * 0.98), [true, true]);
         let atoms = Atoms::new(x, 63.5);
         let mut a = atoms.clone();
         let mut nl = NeighborList::new(4.0, 0.5);
         nl.build(&mut a.x, &bx).unwrap();
         let c = centro_symmetry(&a, &nl, 2.5);
-        assert!(
-            c.iter().all(|v| *v < 1e-20),
-            "{:?}",
-            c.iter().cloned().fold(0.0, f64::max)
-        );
+        assert!(c.iter().all(|v| *v < 1e-20), "{:?}", c.iter().cloned().fold(0.0, f64::max));
         // a free surface is flagged
         let bx = SimBox::new(bx.lo, bx.hi, [true, false]);
         let mut b = atoms.clone();

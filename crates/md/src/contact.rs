@@ -20,9 +20,7 @@ const CHUNK: usize = 2048;
 
 /// Sums per-chunk (force, energy) pairs in chunk order.
 fn sum_chunks(parts: Vec<(Vec2, f64)>) -> (Vec2, f64) {
-    parts
-        .into_iter()
-        .fold((Vec2::ZERO, 0.0), |a, b| (a.0 + b.0, a.1 + b.1))
+    parts.into_iter().fold((Vec2::ZERO, 0.0), |a, b| (a.0 + b.0, a.1 + b.1))
 }
 
 /// Repulsive-potential contact with stiffness `k` (eV/Å^n) and energy exponent `n` on the mobile
@@ -64,21 +62,13 @@ pub struct ForceContact {
 impl ForceContact {
     /// A contact model for `n` atoms.
     pub fn new(n: usize) -> Self {
-        ForceContact {
-            force: vec![Vec2::ZERO; n],
-        }
+        ForceContact { force: vec![Vec2::ZERO; n] }
     }
 
     /// Before the first half-kick: replaces last step's contact forces in `atoms.f` by this step's,
     /// for the indenter tip at `tip_end` (its position at the end of the step). Returns the force
     /// on the indenter, eV/Å.
-    pub fn pre_kick(
-        &mut self,
-        shape: &Shape,
-        tip_end: Vec2,
-        atoms: &mut Atoms,
-        dt_ps: f64,
-    ) -> Vec2 {
+    pub fn pre_kick(&mut self, shape: &Shape, tip_end: Vec2, atoms: &mut Atoms, dt_ps: f64) -> Vec2 {
         self.force.resize(atoms.len(), Vec2::ZERO);
         let m = atoms.mass_amu;
         let accel = FORCE_OVER_MASS_TO_A_PER_PS2 / m;
@@ -117,12 +107,7 @@ impl ForceContact {
 
     /// After the force evaluation: adds this step's contact forces again, for the second half-kick.
     pub fn post_force(&self, atoms: &mut Atoms) {
-        atoms
-            .f
-            .par_iter_mut()
-            .with_min_len(CHUNK)
-            .zip(self.force.par_iter())
-            .for_each(|(f, fc)| *f += *fc);
+        atoms.f.par_iter_mut().with_min_len(CHUNK).zip(self.force.par_iter()).for_each(|(f, fc)| *f += *fc);
     }
 }
 
@@ -144,10 +129,7 @@ mod tests {
         let load = contact.pre_kick(&shape, tip_end, &mut atoms, dt);
         initial_integrate(&mut atoms, dt);
         let c = tip_end + Vec2::new(0.0, 20.0);
-        assert!(
-            ((atoms.x[0] - c).length() - 20.0).abs() < 1e-12,
-            "ends on the surface"
-        );
+        assert!(((atoms.x[0] - c).length() - 20.0).abs() < 1e-12, "ends on the surface");
         assert!(load.y > 0.0, "the atom pushes the indenter up");
         // the second half-kick sees the same contact force
         atoms.f[0] = Vec2::new(0.1, -0.3);
@@ -173,25 +155,13 @@ mod tests {
         // n = 2: force K d, energy K d²/2
         let mut atoms = Atoms::new(vec![p], 63.546);
         let (_, e2) = apply_potential(&shape, tip, &mut atoms, k, 2.0);
-        assert!(
-            (atoms.f[0].length() - k * d).abs() < 1e-12 && (e2 - k * d * d / 2.0).abs() < 1e-14
-        );
+        assert!((atoms.f[0].length() - k * d).abs() < 1e-12 && (e2 - k * d * d / 2.0).abs() < 1e-14);
     }
 
     #[test]
     fn wedge_contact_pushes_along_the_face_normal() {
-        let shape = Shape::Wedge {
-            included_angle_deg: 120.0,
-            tip_radius_a: 0.0,
-        };
-        let mut atoms = Atoms::new(
-            vec![
-                Vec2::new(2.0, 1.5),
-                Vec2::new(-2.0, 1.5),
-                Vec2::new(0.0, -1.0),
-            ],
-            63.546,
-        );
+        let shape = Shape::Wedge { included_angle_deg: 120.0, tip_radius_a: 0.0 };
+        let mut atoms = Atoms::new(vec![Vec2::new(2.0, 1.5), Vec2::new(-2.0, 1.5), Vec2::new(0.0, -1.0)], 63.546);
         let (on_indenter, _) = apply_potential(&shape, Vec2::ZERO, &mut atoms, 5.0, 2.0);
         let n_r = Vec2::new(0.5, -(3f64.sqrt()) / 2.0);
         assert!(atoms.f[0].normalize().abs_diff_eq(n_r, 1e-12));

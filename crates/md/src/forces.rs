@@ -25,10 +25,7 @@ pub struct ForceOptions {
 impl Default for ForceOptions {
     /// Forces and the total energy only.
     fn default() -> Self {
-        ForceOptions {
-            per_atom_energy: false,
-            per_atom_virial: false,
-        }
+        ForceOptions { per_atom_energy: false, per_atom_virial: false }
     }
 }
 
@@ -75,36 +72,19 @@ struct Prepared {
 
 impl Default for Prepared {
     fn default() -> Self {
-        Prepared {
-            i: 0,
-            slot0: 0,
-            n: 0,
-            js: [0; CAP],
-            rsq: [1.0; CAP],
-            r: [1.0; CAP],
-            recip: [1.0; CAP],
-        }
+        Prepared { i: 0, slot0: 0, n: 0, js: [0; CAP], rsq: [1.0; CAP], r: [1.0; CAP], recip: [1.0; CAP] }
     }
 }
 
 impl Prepared {
     /// Fills the unit (atom `i`, entries `chunk` starting at flat index `slot0`).
     #[inline(always)]
-    fn prepare(
-        &mut self,
-        (i, slot0, chunk): (usize, usize, &[u32]),
-        x: &[Vec2],
-        nl: &NeighborList,
-    ) {
+    fn prepare(&mut self, (i, slot0, chunk): (usize, usize, &[u32]), x: &[Vec2], nl: &NeighborList) {
         self.i = i;
         self.slot0 = slot0;
         self.n = chunk.len();
         let xi = x[i];
-        for ((&e, j_slot), rsq_slot) in chunk
-            .iter()
-            .zip(self.js.iter_mut())
-            .zip(self.rsq.iter_mut())
-        {
+        for ((&e, j_slot), rsq_slot) in chunk.iter().zip(self.js.iter_mut()).zip(self.rsq.iter_mut()) {
             let (j, shift) = nl.decode(e);
             *j_slot = j as u32;
             // SAFETY: list entries index atoms (checked when the list was built).
@@ -116,11 +96,7 @@ impl Prepared {
         if m2 > self.n {
             self.rsq[self.n] = 1.0;
         }
-        for ((&q, rr), rc) in self.rsq[..m2]
-            .iter()
-            .zip(self.r.iter_mut())
-            .zip(self.recip.iter_mut())
-        {
+        for ((&q, rr), rc) in self.rsq[..m2].iter().zip(self.r.iter_mut()).zip(self.recip.iter_mut()) {
             *rr = q.sqrt();
             *rc = 1.0 / *rr;
         }
@@ -173,10 +149,7 @@ impl EamForces {
             let mut units = stripe.iter().flat_map(|&i| {
                 let i = i as usize;
                 let start = nl.entry_range(i).start;
-                nl.entries(i)
-                    .chunks(CAP)
-                    .enumerate()
-                    .map(move |(c, chunk)| (i, start + c * CAP, chunk))
+                nl.entries(i).chunks(CAP).enumerate().map(move |(c, chunk)| (i, start + c * CAP, chunk))
             });
             let mut pair_energy = 0.0;
             let Some(first) = units.next() else { return };
@@ -205,10 +178,7 @@ impl EamForces {
                         e_i += 0.5 * phi;
                     }
                     let j = cur.js[k] as usize;
-                    let terms = PairTerms {
-                        rhop_over_r: rhop * recip * inside,
-                        phip_over_r: phip * recip * inside,
-                    };
+                    let terms = PairTerms { rhop_over_r: rhop * recip * inside, phip_over_r: phip * recip * inside };
                     // SAFETY: j is in i's stripe or the next; stripes of one colour are two apart,
                     // so no other thread touches j now (see neighbor.rs). The pair slot belongs
                     // to i alone.

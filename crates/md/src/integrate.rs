@@ -32,11 +32,7 @@ pub fn initial_integrate_tracking(atoms: &mut Atoms, dt_ps: f64, reference: &[Ve
                 *v += *f * h;
                 *x += *v * dt_ps;
             }
-            if track {
-                (*x - reference[k]).length_squared()
-            } else {
-                0.0
-            }
+            if track { (*x - reference[k]).length_squared() } else { 0.0 }
         })
         .reduce(|| 0.0, f64::max)
 }
@@ -44,26 +40,20 @@ pub fn initial_integrate_tracking(atoms: &mut Atoms, dt_ps: f64, reference: &[Ve
 /// Second half: half-kick of the mobile atoms with the new forces.
 pub fn final_integrate(atoms: &mut Atoms, dt_ps: f64) {
     let h = 0.5 * dt_ps * FORCE_OVER_MASS_TO_A_PER_PS2 / atoms.mass_amu;
-    atoms
-        .v
-        .par_iter_mut()
-        .with_min_len(MIN_LEN)
-        .zip(atoms.f.par_iter())
-        .zip(atoms.fixed.par_iter())
-        .for_each(|((v, f), &fixed)| {
+    atoms.v.par_iter_mut().with_min_len(MIN_LEN).zip(atoms.f.par_iter()).zip(atoms.fixed.par_iter()).for_each(
+        |((v, f), &fixed)| {
             if !fixed {
                 *v += *f * h;
             }
-        });
+        },
+    );
 }
 
 /// Kinetic energy of the mobile atoms, eV.
 pub fn kinetic_energy(atoms: &Atoms) -> f64 {
     let v = &atoms.v;
     let fixed = &atoms.fixed;
-    let s = crate::parallel::deterministic_sum(atoms.len(), |i| {
-        if fixed[i] { 0.0 } else { v[i].length_squared() }
-    });
+    let s = crate::parallel::deterministic_sum(atoms.len(), |i| if fixed[i] { 0.0 } else { v[i].length_squared() });
     0.5 * atoms.mass_amu * MVV_TO_EV * s
 }
 
@@ -80,9 +70,7 @@ pub fn temperature(atoms: &Atoms) -> f64 {
 pub fn momentum(atoms: &Atoms) -> Vec2 {
     let v = &atoms.v;
     let fixed = &atoms.fixed;
-    let px =
-        crate::parallel::deterministic_sum(atoms.len(), |i| if fixed[i] { 0.0 } else { v[i].x });
-    let py =
-        crate::parallel::deterministic_sum(atoms.len(), |i| if fixed[i] { 0.0 } else { v[i].y });
+    let px = crate::parallel::deterministic_sum(atoms.len(), |i| if fixed[i] { 0.0 } else { v[i].x });
+    let py = crate::parallel::deterministic_sum(atoms.len(), |i| if fixed[i] { 0.0 } else { v[i].y });
     Vec2::new(px, py) * atoms.mass_amu
 }

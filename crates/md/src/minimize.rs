@@ -22,11 +22,7 @@ pub struct MinimizeReport {
 
 /// Minimises the potential energy of `sys` until every mobile atom feels less than `ftol`
 /// (eV/Å) or `max_iter` iterations; velocities are zero afterwards.
-pub fn fire(
-    sys: &mut MdSystem,
-    ftol: f64,
-    max_iter: usize,
-) -> Result<MinimizeReport, crate::neighbor::NeighborError> {
+pub fn fire(sys: &mut MdSystem, ftol: f64, max_iter: usize) -> Result<MinimizeReport, crate::neighbor::NeighborError> {
     let (n_min, f_inc, f_dec, alpha0, f_alpha) = (5, 1.1, 0.5, 0.1, 0.99);
     let dt_max = 10.0 * sys.dt_ps;
     let mut dt = sys.dt_ps;
@@ -51,21 +47,10 @@ pub fn fire(
             break;
         }
         let a = &mut sys.atoms;
-        let power: f64 =
-            a.f.iter()
-                .zip(&a.v)
-                .zip(&a.fixed)
-                .filter(|(_, fx)| !**fx)
-                .map(|((f, v), _)| f.dot(*v))
-                .sum();
+        let power: f64 = a.f.iter().zip(&a.v).zip(&a.fixed).filter(|(_, fx)| !**fx).map(|((f, v), _)| f.dot(*v)).sum();
         let vnorm = a.v.iter().map(|v| v.length_squared()).sum::<f64>().sqrt();
         let fnorm =
-            a.f.iter()
-                .zip(&a.fixed)
-                .filter(|(_, fx)| !**fx)
-                .map(|(f, _)| f.length_squared())
-                .sum::<f64>()
-                .sqrt();
+            a.f.iter().zip(&a.fixed).filter(|(_, fx)| !**fx).map(|(f, _)| f.length_squared()).sum::<f64>().sqrt();
         if power > 0.0 {
             for ((v, f), &fixed) in a.v.iter_mut().zip(&a.f).zip(&a.fixed) {
                 if !fixed && fnorm > 0.0 {
@@ -84,11 +69,7 @@ pub fn fire(
             since_negative = 0;
         }
         // semi-implicit Euler step
-        for ((x, v), (f, &fixed)) in
-            a.x.iter_mut()
-                .zip(a.v.iter_mut())
-                .zip(a.f.iter().zip(&a.fixed))
-        {
+        for ((x, v), (f, &fixed)) in a.x.iter_mut().zip(a.v.iter_mut()).zip(a.f.iter().zip(&a.fixed)) {
             if !fixed {
                 *v += *f * (dt * accel);
                 *x += *v * dt;
@@ -101,10 +82,5 @@ pub fn fire(
     sys.atoms.v.iter_mut().for_each(|v| *v = Vec2::ZERO);
     let fmax = max_force(sys);
     debug_assert!(kinetic_energy(&sys.atoms) == 0.0);
-    Ok(MinimizeReport {
-        iterations: it,
-        max_force: fmax,
-        energy: sys.potential_energy,
-        converged: fmax < ftol,
-    })
+    Ok(MinimizeReport { iterations: it, max_force: fmax, energy: sys.potential_energy, converged: fmax < ftol })
 }

@@ -24,9 +24,7 @@ const INDEX_MASK: u32 = (1 << INDEX_BITS) - 1;
 #[derive(Debug, thiserror::Error)]
 pub enum NeighborError {
     /// A periodic direction is shorter than three list cutoffs.
-    #[error(
-        "the periodic box is {length:.3} Å long in {axis}, shorter than 3 × (cutoff + skin) = {min:.3} Å"
-    )]
+    #[error("the periodic box is {length:.3} Å long in {axis}, shorter than 3 × (cutoff + skin) = {min:.3} Å")]
     BoxTooSmall {
         /// "x" or "y".
         axis: &'static str,
@@ -67,11 +65,7 @@ fn image_code(sx: i32, sy: i32) -> u32 {
 impl NeighborList {
     /// An empty list for a force cutoff and skin (Å); call [`NeighborList::build`] before use.
     pub fn new(cutoff_a: f64, skin_a: f64) -> Self {
-        NeighborList {
-            cutoff_a,
-            skin_a,
-            ..Default::default()
-        }
+        NeighborList { cutoff_a, skin_a, ..Default::default() }
     }
 
     /// The list radius, cutoff + skin, Å.
@@ -95,10 +89,7 @@ impl NeighborList {
             return true;
         }
         let limit = 0.25 * self.skin_a * self.skin_a;
-        x.par_iter()
-            .with_min_len(4096)
-            .zip(self.x_at_build.par_iter())
-            .any(|(a, b)| (*a - *b).length_squared() > limit)
+        x.par_iter().with_min_len(4096).zip(self.x_at_build.par_iter()).any(|(a, b)| (*a - *b).length_squared() > limit)
     }
 
     /// Wraps periodic coordinates into the box and rebuilds the list for positions `x`.
@@ -128,11 +119,7 @@ impl NeighborList {
             if bx.periodic[d] {
                 let len = bx.lengths()[d];
                 if len < 3.0 * rl {
-                    return Err(NeighborError::BoxTooSmall {
-                        axis,
-                        length: len,
-                        min: 3.0 * rl,
-                    });
+                    return Err(NeighborError::BoxTooSmall { axis, length: len, min: 3.0 * rl });
                 }
                 ncell[d] = (len / rl).floor() as usize;
                 origin[d] = bx.lo[d];
@@ -149,10 +136,8 @@ impl NeighborList {
             *s = bx.image_shift(sx, sy);
         }
         let cell_of = |p: Vec2| -> (usize, usize) {
-            let cx =
-                (((p.x - origin[0]) / width[0]) as isize).clamp(0, ncell[0] as isize - 1) as usize;
-            let cy =
-                (((p.y - origin[1]) / width[1]) as isize).clamp(0, ncell[1] as isize - 1) as usize;
+            let cx = (((p.x - origin[0]) / width[0]) as isize).clamp(0, ncell[0] as isize - 1) as usize;
+            let cy = (((p.y - origin[1]) / width[1]) as isize).clamp(0, ncell[1] as isize - 1) as usize;
             (cx, cy)
         };
         // counting sort of atoms into cells (atoms of a cell in increasing index)
@@ -189,17 +174,8 @@ impl NeighborList {
             }
         }
         let stripe_of_row = |cy: usize| -> usize { (cy * nstripe / ncell[1]).min(nstripe - 1) };
-        let stripe: Vec<u32> = cells
-            .iter()
-            .map(|&c| stripe_of_row(c / ncell[0]) as u32)
-            .collect();
-        let next = |s: u32| -> u32 {
-            if periodic_y {
-                (s + 1) % nstripe as u32
-            } else {
-                s + 1
-            }
-        };
+        let stripe: Vec<u32> = cells.iter().map(|&c| stripe_of_row(c / ncell[0]) as u32).collect();
+        let next = |s: u32| -> u32 { if periodic_y { (s + 1) % nstripe as u32 } else { s + 1 } };
         // the half list, built over fixed chunks of atoms
         const CHUNK: usize = 2048;
         let ncell_i = [ncell[0] as isize, ncell[1] as isize];
@@ -236,19 +212,13 @@ impl NeighborList {
                             let code = image_code(sx, sy);
                             let shift = self.shifts[code as usize];
                             let cj = nx as usize + ncell[0] * ny as usize;
-                            for &j in
-                                &cell_atoms[cell_start[cj] as usize..cell_start[cj + 1] as usize]
-                            {
+                            for &j in &cell_atoms[cell_start[cj] as usize..cell_start[cj + 1] as usize] {
                                 let ju = j as usize;
                                 if ju == i && code == image_code(0, 0) {
                                     continue;
                                 }
                                 let sj = stripe[ju];
-                                let owns = if nstripe == 1 || si == sj {
-                                    i < ju
-                                } else {
-                                    sj == next(si)
-                                };
+                                let owns = if nstripe == 1 || si == sj { i < ju } else { sj == next(si) };
                                 if !owns {
                                     continue;
                                 }
@@ -314,10 +284,7 @@ impl NeighborList {
     /// Decodes an entry into (neighbour index, image shift to add to its position).
     #[inline(always)]
     pub fn decode(&self, e: u32) -> (usize, Vec2) {
-        (
-            (e & INDEX_MASK) as usize,
-            self.shifts[(e >> INDEX_BITS) as usize],
-        )
+        ((e & INDEX_MASK) as usize, self.shifts[(e >> INDEX_BITS) as usize])
     }
 
     /// Total number of stored pairs.
@@ -337,11 +304,7 @@ impl NeighborList {
         for phase in &self.phase_stripes {
             phase.par_iter().for_each(|&s| {
                 let s = s as usize;
-                work(
-                    s,
-                    &self.stripe_atoms
-                        [self.stripe_offsets[s] as usize..self.stripe_offsets[s + 1] as usize],
-                );
+                work(s, &self.stripe_atoms[self.stripe_offsets[s] as usize..self.stripe_offsets[s + 1] as usize]);
             });
         }
     }
@@ -418,11 +381,7 @@ mod tests {
     fn rebuild_is_requested_after_half_a_skin() {
         let lat = TriangularLattice::new(2.5);
         let mut x = lat.block(10, 10);
-        let bx = SimBox::new(
-            Vec2::ZERO,
-            Vec2::new(25.0, 10.0 * lat.row_spacing()),
-            [true, false],
-        );
+        let bx = SimBox::new(Vec2::ZERO, Vec2::new(25.0, 10.0 * lat.row_spacing()), [true, false]);
         let mut nl = NeighborList::new(4.0, 1.0);
         nl.build(&mut x, &bx).unwrap();
         assert!(!nl.needs_rebuild(&x));
@@ -436,10 +395,7 @@ mod tests {
     fn too_small_periodic_box_is_an_error() {
         let mut x = vec![Vec2::ZERO];
         let bx = SimBox::new(Vec2::ZERO, Vec2::new(10.0, 10.0), [true, false]);
-        let e = NeighborList::new(4.0, 1.0)
-            .build(&mut x, &bx)
-            .unwrap_err()
-            .to_string();
+        let e = NeighborList::new(4.0, 1.0).build(&mut x, &bx).unwrap_err().to_string();
         assert!(e.contains("x") && e.contains("15.000"), "{e}");
     }
 }

@@ -16,10 +16,7 @@ unsafe impl<T: Send> Sync for SharedMut<T> {}
 impl<T> SharedMut<T> {
     /// Wraps a slice for disjoint parallel writes.
     pub(crate) fn new(s: &mut [T]) -> Self {
-        SharedMut {
-            ptr: s.as_mut_ptr(),
-            len: s.len(),
-        }
+        SharedMut { ptr: s.as_mut_ptr(), len: s.len() }
     }
 
     /// The element at `i`.

@@ -32,13 +32,7 @@ pub struct MdSystem {
 
 impl MdSystem {
     /// A system ready to step: builds the list and evaluates the initial forces.
-    pub fn new(
-        atoms: Atoms,
-        bx: SimBox,
-        eam: Eam,
-        skin_a: f64,
-        dt_ps: f64,
-    ) -> Result<Self, NeighborError> {
+    pub fn new(atoms: Atoms, bx: SimBox, eam: Eam, skin_a: f64, dt_ps: f64) -> Result<Self, NeighborError> {
         let nlist = NeighborList::new(eam.cutoff_a, skin_a);
         let mut s = MdSystem {
             atoms,
@@ -57,9 +51,7 @@ impl MdSystem {
 
     /// Re-evaluates forces for the current positions (rebuilding the list if needed).
     pub fn compute_forces(&mut self) {
-        self.potential_energy = self
-            .forces
-            .compute(&mut self.atoms, &self.nlist, self.options);
+        self.potential_energy = self.forces.compute(&mut self.atoms, &self.nlist, self.options);
     }
 
     /// Rebuilds the neighbour list if any atom moved more than half the skin.
@@ -76,14 +68,8 @@ impl MdSystem {
     /// evaluation at the new positions.
     pub fn step_with(&mut self, hooks: &mut impl StepHooks) -> Result<(), NeighborError> {
         hooks.pre_kick(&mut self.atoms, self.dt_ps, self.step);
-        let max_sq = initial_integrate_tracking(
-            &mut self.atoms,
-            self.dt_ps,
-            self.nlist.positions_at_build(),
-        );
-        if self.nlist.positions_at_build().len() != self.atoms.len()
-            || self.nlist.exceeds_half_skin(max_sq)
-        {
+        let max_sq = initial_integrate_tracking(&mut self.atoms, self.dt_ps, self.nlist.positions_at_build());
+        if self.nlist.positions_at_build().len() != self.atoms.len() || self.nlist.exceeds_half_skin(max_sq) {
             self.nlist.build(&mut self.atoms.x, &self.bx)?;
         }
         self.compute_forces();

@@ -45,16 +45,10 @@ pub enum Thermostat {
 impl Thermostat {
     /// Forces of the Langevin thermostat at step `step` (after the force evaluation).
     pub fn post_force(&self, atoms: &mut Atoms, dt_ps: f64, step: u64) {
-        if let Thermostat::Langevin {
-            target_k,
-            damping_ps,
-            seed,
-        } = *self
-        {
+        if let Thermostat::Langevin { target_k, damping_ps, seed } = *self {
             let m = atoms.mass_amu;
             let drag = m * MVV_TO_EV / damping_ps;
-            let sigma =
-                (2.0 * m * BOLTZMANN_EV_PER_K * target_k * MVV_TO_EV / (damping_ps * dt_ps)).sqrt();
+            let sigma = (2.0 * m * BOLTZMANN_EV_PER_K * target_k * MVV_TO_EV / (damping_ps * dt_ps)).sqrt();
             let step_seed = seed ^ step.wrapping_mul(0x9E37_79B9_7F4A_7C15);
             atoms
                 .f
@@ -74,14 +68,8 @@ impl Thermostat {
 
     /// Velocity rescaling at the end of step `step`.
     pub fn end_of_step(&self, atoms: &mut Atoms, step: u64) {
-        if let Thermostat::Rescale {
-            target_k,
-            every,
-            window_k,
-            fraction,
-        } = *self
-        {
-            if every == 0 || step % every != 0 {
+        if let Thermostat::Rescale { target_k, every, window_k, fraction } = *self {
+            if every == 0 || !step.is_multiple_of(every) {
                 return;
             }
             let t = temperature(atoms);
@@ -90,11 +78,7 @@ impl Thermostat {
             }
             let t_new = t - fraction * (t - target_k);
             let s = (t_new / t).sqrt();
-            atoms
-                .v
-                .par_iter_mut()
-                .with_min_len(2048)
-                .for_each(|v| *v *= s);
+            atoms.v.par_iter_mut().with_min_len(2048).for_each(|v| *v *= s);
         }
     }
 }

@@ -11,11 +11,7 @@ use nanoindent_md::{Atoms, Eam, EamForces, ForceOptions, MdSystem, NeighborList,
 /// A periodic crystal of `nx` × `ny` atoms at the relaxed spacing of `eam`.
 fn crystal(eam: &Eam, nx: usize, ny: usize) -> (Atoms, SimBox) {
     let lat = lattice_properties(eam).lattice();
-    let bx = SimBox::new(
-        Vec2::ZERO,
-        Vec2::new(nx as f64 * lat.r0_a, ny as f64 * lat.row_spacing()),
-        [true, true],
-    );
+    let bx = SimBox::new(Vec2::ZERO, Vec2::new(nx as f64 * lat.r0_a, ny as f64 * lat.row_spacing()), [true, true]);
     (Atoms::new(lat.block(nx, ny), eam.mass_amu), bx)
 }
 
@@ -51,8 +47,7 @@ fn forces_are_minus_the_energy_gradient() {
                 let mut minus = atoms.clone();
                 plus.x[k][d] += h;
                 minus.x[k][d] -= h;
-                let fd =
-                    -(energy(&eam, &mut plus, &bx) - energy(&eam, &mut minus, &bx)) / (2.0 * h);
+                let fd = -(energy(&eam, &mut plus, &bx) - energy(&eam, &mut minus, &bx)) / (2.0 * h);
                 worst = worst.max((fd - probe.f[k][d]).abs());
             }
         }
@@ -101,25 +96,16 @@ fn nve_conserves_energy_without_drift_and_keeps_zero_momentum() {
             sys.nlist.builds
         );
         assert!(max_dev < 1e-4, "{file}: energy deviation {max_dev}");
-        assert!(
-            drift_over_run.abs() < 1e-5,
-            "{file}: drift {drift_over_run}"
-        );
+        assert!(drift_over_run.abs() < 1e-5, "{file}: drift {drift_over_run}");
         assert!(p < 1e-9, "{file}: momentum {p}");
-        assert!(
-            t > 100.0 && t < 200.0,
-            "{file}: equipartition should leave about half of 300 K, got {t}"
-        );
+        assert!(t > 100.0 && t < 200.0, "{file}: equipartition should leave about half of 300 K, got {t}");
     }
 }
 
 #[test]
 fn one_and_two_threads_give_the_same_bits() {
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
             let eam = Eam::load("builtin:Cu-zjw04").unwrap();
             let (mut atoms, bx) = crystal(&eam, 30, 48);
@@ -128,25 +114,13 @@ fn one_and_two_threads_give_the_same_bits() {
             for _ in 0..300 {
                 sys.step().unwrap();
             }
-            (
-                sys.atoms.x.clone(),
-                sys.atoms.v.clone(),
-                sys.potential_energy,
-                sys.nlist.builds,
-                sys.nlist.stripe_count(),
-            )
+            (sys.atoms.x.clone(), sys.atoms.v.clone(), sys.potential_energy, sys.nlist.builds, sys.nlist.stripe_count())
         })
     };
     let a = run(1);
     let b = run(2);
-    assert!(
-        a.4 >= 4,
-        "the test needs several stripes to exercise the threads"
-    );
+    assert!(a.4 >= 4, "the test needs several stripes to exercise the threads");
     assert!(a.3 > 1, "the test must cross neighbour-list rebuilds");
     assert_eq!(a.2.to_bits(), b.2.to_bits());
-    assert!(
-        a.0 == b.0 && a.1 == b.1,
-        "positions or velocities differ between 1 and 2 threads"
-    );
+    assert!(a.0 == b.0 && a.1 == b.1, "positions or velocities differ between 1 and 2 threads");
 }

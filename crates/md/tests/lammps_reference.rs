@@ -12,11 +12,8 @@ use nanoindent_md::{Atoms, Eam, EamForces, ForceOptions, NeighborList, SimBox};
 /// LAMMPS's metal-unit conversion of eV/Å³ to bar (`nktv2p`), used by `compute stress/atom`.
 const NKTV2P: f64 = 1.6021765e6;
 
-const POTENTIALS: [(&str, &str); 3] = [
-    ("u3", "Cu_u3.eam"),
-    ("mishin", "Cu_mishin1.eam.alloy"),
-    ("zjw04", "builtin:Cu-zjw04"),
-];
+const POTENTIALS: [(&str, &str); 3] =
+    [("u3", "Cu_u3.eam"), ("mishin", "Cu_mishin1.eam.alloy"), ("zjw04", "builtin:Cu-zjw04")];
 const CONFIGS: [&str; 5] = ["perturbed", "surface", "vacancy", "cluster", "compressed"];
 
 fn load(file: &str) -> Eam {
@@ -45,28 +42,15 @@ fn forces_energies_and_virials_match_lammps() {
             let mut nl = NeighborList::new(eam.cutoff_a, 0.3);
             nl.build(&mut atoms.x, &bx).unwrap();
             let mut ff = EamForces::new(eam.clone());
-            let e = ff.compute(
-                &mut atoms,
-                &nl,
-                ForceOptions {
-                    per_atom_energy: true,
-                    per_atom_virial: true,
-                },
-            );
+            let e = ff.compute(&mut atoms, &nl, ForceOptions { per_atom_energy: true, per_atom_virial: true });
             let (fx, fy, pe) = (col("fx"), col("fy"), col("c_pe"));
             let (sxx, syy, sxy) = (col("c_s[1]"), col("c_s[2]"), col("c_s[4]"));
             let n = atoms.len();
             let e_ref: f64 = pe.iter().sum();
-            assert!(
-                (e - e_ref).abs() < 1e-8 * n as f64,
-                "{tag}/{config}: total {e} vs {e_ref}"
-            );
+            assert!((e - e_ref).abs() < 1e-8 * n as f64, "{tag}/{config}: total {e} vs {e_ref}");
             let mut worst = (0.0f64, 0.0f64, 0.0f64);
             for k in 0..n {
-                worst.0 = worst
-                    .0
-                    .max((atoms.f[k].x - fx[k]).abs())
-                    .max((atoms.f[k].y - fy[k]).abs());
+                worst.0 = worst.0.max((atoms.f[k].x - fx[k]).abs()).max((atoms.f[k].y - fy[k]).abs());
                 worst.1 = worst.1.max((atoms.energy[k] - pe[k]).abs());
                 let v = atoms.virial[k];
                 let dv = [(v.xx, sxx[k]), (v.yy, syy[k]), (v.xy, sxy[k])]
@@ -79,21 +63,9 @@ fn forces_energies_and_virials_match_lammps() {
                 "{tag}/{config}: {n} atoms, max |Δf| {:.1e} eV/Å, |Δe| {:.1e} eV, |Δvirial| {:.1e} eV",
                 worst.0, worst.1, worst.2
             );
-            assert!(
-                worst.0 < 1e-6,
-                "{tag}/{config}: force differs by {}",
-                worst.0
-            );
-            assert!(
-                worst.1 < 1e-8,
-                "{tag}/{config}: per-atom energy differs by {}",
-                worst.1
-            );
-            assert!(
-                worst.2 < 1e-6,
-                "{tag}/{config}: per-atom virial differs by {}",
-                worst.2
-            );
+            assert!(worst.0 < 1e-6, "{tag}/{config}: force differs by {}", worst.0);
+            assert!(worst.1 < 1e-8, "{tag}/{config}: per-atom energy differs by {}", worst.1);
+            assert!(worst.2 < 1e-6, "{tag}/{config}: per-atom virial differs by {}", worst.2);
         }
     }
 }
@@ -125,10 +97,7 @@ fn splines_match_lammps_on_a_dimer_scan() {
             df = df.max((atoms.f[0].x - row[2]).abs() / row[2].abs().max(1.0));
         }
         eprintln!("{tag}: dimer max relative |ΔE| {de:.1e}, |Δf| {df:.1e}");
-        assert!(
-            de < 1e-10 && df < 1e-10,
-            "{tag}: dimer energy {de}, force {df}"
-        );
+        assert!(de < 1e-10 && df < 1e-10, "{tag}: dimer energy {de}, force {df}");
     }
 }
 

@@ -21,11 +21,7 @@ impl StepHooks for Hooks {
 fn mean_temperature(thermostat: Thermostat, steps: u64) -> f64 {
     let eam = Eam::load("builtin:Cu-zjw04").unwrap();
     let lat = lattice_properties(&eam).lattice();
-    let bx = SimBox::new(
-        Vec2::ZERO,
-        Vec2::new(24.0 * lat.r0_a, 24.0 * lat.row_spacing()),
-        [true, true],
-    );
+    let bx = SimBox::new(Vec2::ZERO, Vec2::new(24.0 * lat.r0_a, 24.0 * lat.row_spacing()), [true, true]);
     let mut atoms = Atoms::new(lat.block(24, 24), eam.mass_amu);
     for k in 0..24 {
         atoms.fixed[k] = true; // a fixed row, as in a workpiece
@@ -47,29 +43,14 @@ fn mean_temperature(thermostat: Thermostat, steps: u64) -> f64 {
 
 #[test]
 fn rescale_holds_the_target_temperature() {
-    let t = mean_temperature(
-        Thermostat::Rescale {
-            target_k: 300.0,
-            every: 10,
-            window_k: 0.0,
-            fraction: 1.0,
-        },
-        10_000,
-    );
+    let t = mean_temperature(Thermostat::Rescale { target_k: 300.0, every: 10, window_k: 0.0, fraction: 1.0 }, 10_000);
     eprintln!("rescale: mean T = {t:.1} K");
     assert!((t - 300.0).abs() < 0.02 * 300.0, "{t}");
 }
 
 #[test]
 fn langevin_holds_the_target_temperature() {
-    let t = mean_temperature(
-        Thermostat::Langevin {
-            target_k: 300.0,
-            damping_ps: 0.1,
-            seed: 4,
-        },
-        10_000,
-    );
+    let t = mean_temperature(Thermostat::Langevin { target_k: 300.0, damping_ps: 0.1, seed: 4 }, 10_000);
     eprintln!("langevin: mean T = {t:.1} K");
     assert!((t - 300.0).abs() < 0.02 * 300.0, "{t}");
 }

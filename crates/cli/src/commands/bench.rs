@@ -53,11 +53,7 @@ pub fn run(b: Bench) -> Result<()> {
     }
     let eam = Eam::load(&a.potential)?;
     let lat = lattice_properties(&eam).lattice();
-    let bx = SimBox::new(
-        Vec2::ZERO,
-        Vec2::new(a.nx as f64 * lat.r0_a, a.ny as f64 * lat.row_spacing()),
-        [true, true],
-    );
+    let bx = SimBox::new(Vec2::ZERO, Vec2::new(a.nx as f64 * lat.r0_a, a.ny as f64 * lat.row_spacing()), [true, true]);
     let mut atoms = Atoms::new(lat.block(a.nx, a.ny), eam.mass_amu);
     create_velocities(&mut atoms, 300.0, a.seed);
     let mut sys = MdSystem::new(atoms, bx, eam, a.skin_a, a.timestep_fs * FS_TO_PS)?;

@@ -23,8 +23,7 @@ pub struct Args {
 pub fn run(a: Args) -> Result<()> {
     let eam = Eam::load(&a.potential)?;
     let frame = nanoindent_io::xyz::read(&a.input)?;
-    let (atoms, bx) = atoms_from_frame(&frame, eam.mass_amu)
-        .with_context(|| format!("in {}", a.input.display()))?;
+    let (atoms, bx) = atoms_from_frame(&frame, eam.mass_amu).with_context(|| format!("in {}", a.input.display()))?;
     let (energy, atoms) = evaluate(eam, atoms, bx)?;
     let forces: Vec<[f64; 3]> = atoms.f.iter().map(|f| [f.x, f.y, 0.0]).collect();
     let text = nanoindent_io::xyz::to_text_with_forces(&frame, &forces, &atoms.energy, energy);
@@ -36,16 +35,10 @@ pub fn run(a: Args) -> Result<()> {
 
 /// Atoms and box of an extended XYZ frame: x, y of every atom; a periodic direction needs its cell
 /// vector along that axis.
-pub fn atoms_from_frame(
-    frame: &nanoindent_io::xyz::XyzFrame,
-    mass_amu: f64,
-) -> Result<(Atoms, SimBox)> {
+pub fn atoms_from_frame(frame: &nanoindent_io::xyz::XyzFrame, mass_amu: f64) -> Result<(Atoms, SimBox)> {
     let x: Vec<Vec2> = frame.pos.iter().map(|p| Vec2::new(p[0], p[1])).collect();
     if let Some(s) = frame.species.iter().find(|s| **s != frame.species[0]) {
-        bail!(
-            "one species is supported, found {} and {s}",
-            frame.species[0]
-        );
+        bail!("one species is supported, found {} and {s}", frame.species[0]);
     }
     let periodic = [frame.pbc[0], frame.pbc[1]];
     let (lo, hi) = match frame.lattice {
@@ -78,14 +71,7 @@ pub fn evaluate(eam: Eam, mut atoms: Atoms, bx: SimBox) -> Result<(f64, Atoms)> 
     let mut nl = NeighborList::new(eam.cutoff_a, 0.5);
     nl.build(&mut atoms.x, &bx)?;
     let mut ff = EamForces::new(eam);
-    let e = ff.compute(
-        &mut atoms,
-        &nl,
-        ForceOptions {
-            per_atom_energy: true,
-            per_atom_virial: true,
-        },
-    );
+    let e = ff.compute(&mut atoms, &nl, ForceOptions { per_atom_energy: true, per_atom_virial: true });
     atoms.x = original;
     Ok((e, atoms))
 }

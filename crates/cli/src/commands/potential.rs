@@ -17,15 +17,10 @@ pub struct Args {
 /// Writes the setfl file.
 pub fn run(a: Args) -> Result<()> {
     if a.potential != nanoindent_md::eam::BUILTIN_ZJW04 {
-        bail!(
-            "only {} can be written; '{}' is already a file",
-            nanoindent_md::eam::BUILTIN_ZJW04,
-            a.potential
-        );
+        bail!("only {} can be written; '{}' is already a file", nanoindent_md::eam::BUILTIN_ZJW04, a.potential);
     }
     let text = nanoindent_md::eam::zjw04::setfl().to_text();
-    nanoindent_io::write_atomic(&a.write, text.as_bytes())
-        .with_context(|| format!("writing {}", a.write.display()))?;
+    nanoindent_io::write_atomic(&a.write, text.as_bytes()).with_context(|| format!("writing {}", a.write.display()))?;
     println!("wrote {}", a.write.display());
     Ok(())
 }

@@ -45,23 +45,19 @@ pub struct CheckArgs {
 pub fn read_config(path: Option<&Path>, sets: &[String]) -> Result<Config> {
     match path {
         Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .with_context(|| format!("cannot read {}", p.display()))?;
+            let text = std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
             let mut cfg = Config::parse(&p.display().to_string(), &text, sets)?;
             // a relative potential path is relative to the scenario file (if it is there)
             let pot = Path::new(&cfg.material.potential);
-            if !cfg.material.potential.starts_with("builtin:") && pot.is_relative() {
-                if let Some(beside) = p.parent().map(|d| d.join(pot)).filter(|b| b.exists()) {
-                    cfg.material.potential = beside.display().to_string();
-                }
+            if !cfg.material.potential.starts_with("builtin:")
+                && pot.is_relative()
+                && let Some(beside) = p.parent().map(|d| d.join(pot)).filter(|b| b.exists())
+            {
+                cfg.material.potential = beside.display().to_string();
             }
             Ok(cfg)
         }
-        None => Config::parse(
-            "the default scenario (scenarios/default.toml)",
-            DEFAULT_SCENARIO,
-            sets,
-        ),
+        None => Config::parse("the default scenario (scenarios/default.toml)", DEFAULT_SCENARIO, sets),
     }
 }
 
@@ -76,12 +72,7 @@ pub fn check(a: CheckArgs) -> Result<()> {
 /// The output folder: an explicit one must be new or empty; the config's default gets a numbered
 /// suffix if taken, so that no earlier run is overwritten.
 fn output_dir(explicit: Option<&Path>, from_config: &str) -> Result<PathBuf> {
-    let empty_or_missing = |p: &Path| {
-        !p.exists()
-            || p.read_dir()
-                .map(|mut d| d.next().is_none())
-                .unwrap_or(false)
-    };
+    let empty_or_missing = |p: &Path| !p.exists() || p.read_dir().map(|mut d| d.next().is_none()).unwrap_or(false);
     if let Some(p) = explicit {
         if !empty_or_missing(p) {
             bail!(
@@ -128,29 +119,16 @@ fn dump(model: &MdModel, w: &mut DumpWriter) -> Result<()> {
     let rows: Vec<Vec<f64>> = (0..a.len())
         .map(|k| {
             let ty = if a.fixed[k] { 2.0 } else { 1.0 };
-            vec![
-                a.id[k] as f64,
-                ty,
-                a.x[k].x,
-                a.x[k].y,
-                0.0,
-                a.v[k].x,
-                a.v[k].y,
-                a.energy[k],
-                csp[k],
-            ]
+            vec![a.id[k] as f64, ty, a.x[k].x, a.x[k].y, 0.0, a.v[k].x, a.v[k].y, a.energy[k], csp[k]]
         })
         .collect();
     let bx = &model.sys.bx;
-    let (ylo, yhi) =
-        a.x.iter()
-            .fold((f64::MAX, f64::MIN), |(l, h), p| (l.min(p.y), h.max(p.y)));
+    let (ylo, yhi) = a.x.iter().fold((f64::MAX, f64::MIN), |(l, h), p| (l.min(p.y), h.max(p.y)));
     let xb = if bx.periodic[0] { "pp" } else { "ss" };
     let (xlo, xhi) = if bx.periodic[0] {
         (bx.lo.x, bx.hi.x)
     } else {
-        a.x.iter()
-            .fold((f64::MAX, f64::MIN), |(l, h), p| (l.min(p.x), h.max(p.x)))
+        a.x.iter().fold((f64::MAX, f64::MIN), |(l, h), p| (l.min(p.x), h.max(p.x)))
     };
     w.frame(
         model.sys.step,
@@ -170,10 +148,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
     nanoindent_io::write_atomic(&dir.join("config.toml"), cfg.to_toml().as_bytes())?;
     let tty = std::io::stderr().is_terminal();
-    let mut log = Log {
-        file: std::fs::File::create(dir.join("log.txt"))?,
-        echo: !tty,
-    };
+    let mut log = Log { file: std::fs::File::create(dir.join("log.txt"))?, echo: !tty };
     let wall = Instant::now();
     log.line(&format!(
         "nanoindent {}: {} atoms ({} fixed), {} steps of {} fs, output in {}",
@@ -190,11 +165,7 @@ pub fn run(a: RunArgs) -> Result<()> {
         "relaxed at 0 K: {} iterations, max force {:.2e} eV/Å{}, surface at y = {:.4} Å",
         rep.iterations,
         rep.max_force,
-        if rep.converged {
-            ""
-        } else {
-            " (NOT converged: raise relax.max_iterations)"
-        },
+        if rep.converged { "" } else { " (NOT converged: raise relax.max_iterations)" },
         model.surface_y
     ))?;
 
@@ -204,25 +175,11 @@ pub fn run(a: RunArgs) -> Result<()> {
     let total_steps = derived.steps;
     let mut load_csv = CsvWriter::create(
         &dir.join("load_depth.csv"),
-        &[
-            "step",
-            "time_ps",
-            "depth_A",
-            "load_nN",
-            "load_N_per_m",
-            "load_x_nN",
-        ],
+        &["step", "time_ps", "depth_A", "load_nN", "load_N_per_m", "load_x_nN"],
     )?;
     let mut thermo = CsvWriter::create(
         &dir.join("thermo.csv"),
-        &[
-            "step",
-            "time_ps",
-            "temperature_K",
-            "potential_eV",
-            "kinetic_eV",
-            "total_eV",
-        ],
+        &["step", "time_ps", "temperature_K", "potential_eV", "kinetic_eV", "total_eV"],
     )?;
     let mut dumps = DumpWriter::create(&dir.join("atoms.lammpstrj"))?;
     model.sys.options.per_atom_energy = true;
@@ -243,49 +200,37 @@ pub fn run(a: RunArgs) -> Result<()> {
     let t_loop = Instant::now();
     let mut last_print = 0u64;
     let mut stage = model.motion.stage_index();
+    // mean load over each output interval (the force-based contact acts in impulses)
+    let (mut load_sum, mut load_count) = (0.0, 0u64);
     while model.sys.step < total_steps {
         let s = model.sys.step + 1;
         let dump_now = (dump_every > 0 && s % dump_every == 0) || s == total_steps;
         model.sys.options.per_atom_energy = dump_now;
         let (depth, load) = step(&mut model, &mut force_contact)?;
         let time = s as f64 * dt;
+        load_sum += load.y;
+        load_count += 1;
         if model.motion.stage_index() != stage {
             stage = model.motion.stage_index();
-            log.line(&format!(
-                "t = {time:.3} ps: stage {stage} begins at depth {depth:.4} Å"
-            ))?;
+            log.line(&format!("t = {time:.3} ps: stage {stage} begins at depth {depth:.4} Å"))?;
         }
         if s % every == 0 || s == total_steps {
             let load_nn = load.y * EV_PER_A_TO_NN;
             let per_length = load.y * EV_PER_A2_TO_N_PER_M / model.thickness_a;
-            load_csv.row(&[
-                s as f64,
-                time,
-                depth,
-                load_nn,
-                per_length,
-                load.x * EV_PER_A_TO_NN,
-            ])?;
+            let mean_nn = load_sum / load_count as f64 * EV_PER_A_TO_NN;
+            (load_sum, load_count) = (0.0, 0);
+            load_csv.row(&[s as f64, time, depth, load_nn, per_length, load.x * EV_PER_A_TO_NN, mean_nn])?;
             let ke = kinetic_energy(&model.sys.atoms);
             let pe = model.sys.potential_energy;
-            thermo.row(&[
-                s as f64,
-                time,
-                temperature(&model.sys.atoms),
-                pe,
-                ke,
-                pe + ke,
-            ])?;
+            thermo.row(&[s as f64, time, temperature(&model.sys.atoms), pe, ke, pe + ke])?;
             load_csv.flush()?;
             thermo.flush()?;
-            curve.push((depth, load_nn));
+            curve.push((depth, mean_nn));
             let msg = format!("t {time:.2} ps  depth {depth:.2} Å  load {load_nn:.2} nN");
             if let Some(b) = &bar {
                 b.set_position(s);
                 b.set_message(msg);
-            } else if s * 10 / total_steps.max(1) > last_print * 10 / total_steps.max(1)
-                || s == total_steps
-            {
+            } else if s * 10 / total_steps.max(1) > last_print * 10 / total_steps.max(1) || s == total_steps {
                 eprintln!("{:>3}% {msg}", s * 100 / total_steps.max(1));
                 last_print = s;
             }
@@ -301,10 +246,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     let loads: Vec<f64> = curve.iter().map(|p| p.1).collect();
     let depths: Vec<f64> = curve.iter().map(|p| p.0).collect();
     // the first drop belongs to the first loading stage: look only up to the deepest point
-    let deepest = depths
-        .iter()
-        .enumerate()
-        .fold(0, |b, (k, d)| if *d > depths[b] { k } else { b });
+    let deepest = depths.iter().enumerate().fold(0, |b, (k, d)| if *d > depths[b] { k } else { b });
     let (mut max_load, mut depth_at_max) = (f64::MIN, 0.0);
     for &(d, l) in &curve {
         if l > max_load {
@@ -312,13 +254,8 @@ pub fn run(a: RunArgs) -> Result<()> {
             depth_at_max = d;
         }
     }
-    let drop_index = if curve.is_empty() {
-        None
-    } else {
-        first_load_drop(&depths[..=deepest], &loads[..=deepest])
-    };
-    let drop =
-        drop_index.map(|k| serde_json::json!({"depth_A": curve[k].0, "load_nN": curve[k].1}));
+    let drop_index = if curve.is_empty() { None } else { first_load_drop(&depths[..=deepest], &loads[..=deepest]) };
+    let drop = drop_index.map(|k| serde_json::json!({"depth_A": curve[k].0, "load_nN": curve[k].1}));
     let atom_steps = model.sys.atoms.len() as f64 * total_steps as f64 / loop_s;
     let summary = serde_json::json!({
         "method": "md",
@@ -334,33 +271,17 @@ pub fn run(a: RunArgs) -> Result<()> {
         "threads": rayon::current_num_threads(),
         "relax_iterations": rep.iterations,
     });
-    nanoindent_io::write_atomic(
-        &dir.join("summary.json"),
-        serde_json::to_string_pretty(&summary)?.as_bytes(),
-    )?;
-    let title = format!(
-        "{} indentation",
-        if a.config.is_some() {
-            "MD"
-        } else {
-            "MD (default scenario)"
-        }
-    );
+    nanoindent_io::write_atomic(&dir.join("summary.json"), serde_json::to_string_pretty(&summary)?.as_bytes())?;
+    let title = format!("{} indentation", if a.config.is_some() { "MD" } else { "MD (default scenario)" });
     nanoindent_io::plot::line_plot(
         &dir.join("load_depth"),
         &title,
         "depth (Å)",
         "load (nN per layer)",
-        &[nanoindent_io::plot::Series {
-            label: "load",
-            points: &curve,
-        }],
+        &[nanoindent_io::plot::Series { label: "load", points: &curve }],
     )?;
     let drop_text = match drop_index {
-        Some(k) => format!(
-            "first load drop at {:.2} Å, {:.2} nN",
-            curve[k].0, curve[k].1
-        ),
+        Some(k) => format!("first load drop at {:.2} Å, {:.2} nN", curve[k].0, curve[k].1),
         None => "no load drop".to_string(),
     };
     log.line(&format!(
@@ -369,10 +290,7 @@ pub fn run(a: RunArgs) -> Result<()> {
         wall.elapsed().as_secs_f64()
     ))?;
     if tty {
-        eprintln!(
-            "done: max load {max_load:.2} nN at {depth_at_max:.2} Å; {drop_text}; results in {}",
-            dir.display()
-        );
+        eprintln!("done: max load {max_load:.2} nN at {depth_at_max:.2} Å; {drop_text}; results in {}", dir.display());
     }
     println!("{}", dir.display());
     Ok(())

@@ -27,19 +27,13 @@ pub(crate) fn parse(file: &str, text: &str) -> Result<Funcfl, PotentialError> {
     r.skip_line("a comment line")?;
     let w = r.next_words("'atomic-number mass lattice-constant lattice-type'")?;
     if w.len() < 2 {
-        return Err(r.error(
-            "'atomic-number mass lattice-constant lattice-type'",
-            format!("'{}'", w.join(" ")),
-        ));
+        return Err(r.error("'atomic-number mass lattice-constant lattice-type'", format!("'{}'", w.join(" "))));
     }
     r.parse_usize(w[0], "the atomic number")?;
     let mass = r.parse_f64(w[1], "the mass")?;
     let w = r.next_words("'Nrho drho Nr dr cutoff'")?;
     if w.len() < 5 {
-        return Err(r.error(
-            "'Nrho drho Nr dr cutoff' (5 numbers)",
-            format!("'{}'", w.join(" ")),
-        ));
+        return Err(r.error("'Nrho drho Nr dr cutoff' (5 numbers)", format!("'{}'", w.join(" "))));
     }
     let nrho = r.parse_usize(w[0], "Nrho")?;
     let drho = r.parse_f64(w[1], "drho")?;
@@ -47,10 +41,7 @@ pub(crate) fn parse(file: &str, text: &str) -> Result<Funcfl, PotentialError> {
     let dr = r.parse_f64(w[3], "dr")?;
     let cut = r.parse_f64(w[4], "the cutoff")?;
     if nrho < 6 || nr < 6 || !positive(drho) || !positive(dr) || !positive(cut) {
-        return Err(r.error(
-            "Nrho ≥ 6, Nr ≥ 6 and positive drho, dr, cutoff",
-            format!("'{}'", w.join(" ")),
-        ));
+        return Err(r.error("Nrho ≥ 6, Nr ≥ 6 and positive drho, dr, cutoff", format!("'{}'", w.join(" "))));
     }
     if !positive(mass) {
         return Err(PotentialError::Format {
@@ -63,15 +54,7 @@ pub(crate) fn parse(file: &str, text: &str) -> Result<Funcfl, PotentialError> {
     let frho = r.read_list(nrho, "F(rho)")?;
     let zr = r.read_list(nr, "Z(r)")?;
     let rhor = r.read_list(nr, "rho(r)")?;
-    Ok(Funcfl {
-        mass,
-        drho,
-        dr,
-        cut,
-        frho,
-        zr,
-        rhor,
-    })
+    Ok(Funcfl { mass, drho, dr, cut, frho, zr, rhor })
 }
 
 /// LAMMPS's 4-point Lagrange re-gridding of a 1-based table `f` (`f[k]`, k = 1..n stored at k−1)
@@ -102,12 +85,8 @@ impl Funcfl {
         let rhomax = (self.frho.len() - 1) as f64 * self.drho;
         let nr = (rmax / self.dr + 0.5) as usize;
         let nrho = (rhomax / self.drho + 0.5) as usize;
-        let frho = (1..=nrho)
-            .map(|m| lagrange(&self.frho, self.drho, (m - 1) as f64 * self.drho))
-            .collect();
-        let rhor = (1..=nr)
-            .map(|m| lagrange(&self.rhor, self.dr, (m - 1) as f64 * self.dr))
-            .collect();
+        let frho = (1..=nrho).map(|m| lagrange(&self.frho, self.drho, (m - 1) as f64 * self.drho)).collect();
+        let rhor = (1..=nr).map(|m| lagrange(&self.rhor, self.dr, (m - 1) as f64 * self.dr)).collect();
         let z2r = (1..=nr)
             .map(|m| {
                 let r = (m - 1) as f64 * self.dr;
@@ -156,21 +135,13 @@ mod tests {
     fn a_short_file_names_the_missing_array() {
         let text = tiny("0 -1 -2 -3 -4 -5\n1 1 1\n");
         let e = parse("short.eam", &text).unwrap_err().to_string();
-        assert!(
-            e.contains("short.eam") && e.contains("Z(r)") && e.contains("end of file"),
-            "{e}"
-        );
+        assert!(e.contains("short.eam") && e.contains("Z(r)") && e.contains("end of file"), "{e}");
     }
 
     #[test]
     fn a_bad_header_names_the_line() {
-        let e = parse("bad.eam", "c\n29 63.55\n6 0.1 six 0.5 2.4\n")
-            .unwrap_err()
-            .to_string();
-        assert!(
-            e.contains("line 3") && e.contains("Nr") && e.contains("'six'"),
-            "{e}"
-        );
+        let e = parse("bad.eam", "c\n29 63.55\n6 0.1 six 0.5 2.4\n").unwrap_err().to_string();
+        assert!(e.contains("line 3") && e.contains("Nr") && e.contains("'six'"), "{e}");
         let e = parse("bad.eam", "c\n29\n").unwrap_err().to_string();
         assert!(e.contains("line 2"), "{e}");
     }

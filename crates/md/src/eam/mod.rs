@@ -45,9 +45,7 @@ pub enum PotentialError {
         found: String,
     },
     /// The name is neither a built-in potential nor a file of a known format.
-    #[error(
-        "unknown potential '{0}': use {BUILTIN_ZJW04} or a LAMMPS funcfl file (*.eam) or setfl file (*.eam.alloy)"
-    )]
+    #[error("unknown potential '{0}': use {BUILTIN_ZJW04} or a LAMMPS funcfl file (*.eam) or setfl file (*.eam.alloy)")]
     Unknown(String),
 }
 
@@ -120,15 +118,9 @@ impl Eam {
             return Err(PotentialError::Unknown(spec.to_string()));
         }
         let path = Path::new(spec);
-        let name = path
-            .file_name()
-            .and_then(|n| n.to_str())
-            .unwrap_or("")
-            .to_ascii_lowercase();
-        let text = std::fs::read_to_string(path).map_err(|source| PotentialError::Io {
-            file: spec.to_string(),
-            source,
-        })?;
+        let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("").to_ascii_lowercase();
+        let text =
+            std::fs::read_to_string(path).map_err(|source| PotentialError::Io { file: spec.to_string(), source })?;
         let tables = if name.ends_with(".eam.alloy") || name.ends_with(".setfl") {
             setfl::parse(spec, &text)?.element_tables(0)
         } else if name.ends_with(".eam") || name.ends_with(".funcfl") {
@@ -143,11 +135,7 @@ impl Eam {
 
     /// Splines raw tables (LAMMPS `array2spline`).
     pub fn from_tables(t: EamTables) -> Eam {
-        assert_eq!(
-            t.rhor.len(),
-            t.z2r.len(),
-            "f(r) and r·φ(r) must share one grid"
-        );
+        assert_eq!(t.rhor.len(), t.z2r.len(), "f(r) and r·φ(r) must share one grid");
         let frho = spline::interpolate(&t.frho, t.drho);
         let rs = spline::interpolate(&t.rhor, t.dr);
         let zs = spline::interpolate(&t.z2r, t.dr);
@@ -284,9 +272,7 @@ mod tests {
             rhomax,
             frho: (0..n).map(|k| -((k as f64 * 0.1) + 0.01).sqrt()).collect(),
             rhor: (0..n).map(|k| (-(k as f64) * 0.1).exp()).collect(),
-            z2r: (0..n)
-                .map(|k| (k as f64 * 0.1) * (-(k as f64) * 0.2).exp())
-                .collect(),
+            z2r: (0..n).map(|k| (k as f64 * 0.1) * (-(k as f64) * 0.2).exp()).collect(),
         }
     }
 

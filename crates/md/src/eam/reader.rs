@@ -17,19 +17,11 @@ pub(crate) struct LineReader<'a> {
 impl<'a> LineReader<'a> {
     /// A reader over `text`, naming `file` in its errors.
     pub(crate) fn new(file: &str, text: &'a str) -> Self {
-        LineReader {
-            file: file.to_string(),
-            lines: text.lines().enumerate(),
-            line_no: 0,
-        }
+        LineReader { file: file.to_string(), lines: text.lines().enumerate(), line_no: 0 }
     }
 
     /// An error at the current line.
-    pub(crate) fn error(
-        &self,
-        expected: impl Into<String>,
-        found: impl Into<String>,
-    ) -> PotentialError {
+    pub(crate) fn error(&self, expected: impl Into<String>, found: impl Into<String>) -> PotentialError {
         PotentialError::Format {
             file: self.file.clone(),
             line: self.line_no,
@@ -67,36 +59,22 @@ impl<'a> LineReader<'a> {
 
     /// Parses one word as a float, naming `what` if it is not one.
     pub(crate) fn parse_f64(&self, word: &str, what: &str) -> Result<f64, PotentialError> {
-        parse_lammps_float(word).ok_or_else(|| {
-            self.error(
-                format!("{what} (a floating-point number)"),
-                format!("'{word}'"),
-            )
-        })
+        parse_lammps_float(word)
+            .ok_or_else(|| self.error(format!("{what} (a floating-point number)"), format!("'{word}'")))
     }
 
     /// Parses one word as a non-negative integer, naming `what` if it is not one.
     pub(crate) fn parse_usize(&self, word: &str, what: &str) -> Result<usize, PotentialError> {
-        word.parse::<usize>().map_err(|_| {
-            self.error(
-                format!("{what} (a non-negative integer)"),
-                format!("'{word}'"),
-            )
-        })
+        word.parse::<usize>().map_err(|_| self.error(format!("{what} (a non-negative integer)"), format!("'{word}'")))
     }
 
     /// Reads `n` floats that may span several lines; the list ends with the line of its last value.
     pub(crate) fn read_list(&mut self, n: usize, what: &str) -> Result<Vec<f64>, PotentialError> {
         let mut out = Vec::with_capacity(n);
         while out.len() < n {
-            let words = self
-                .next_words(&format!("{n} values of {what}"))
-                .map_err(|_| {
-                    self.error(
-                        format!("{n} values of {what}"),
-                        format!("end of file after {} values", out.len()),
-                    )
-                })?;
+            let words = self.next_words(&format!("{n} values of {what}")).map_err(|_| {
+                self.error(format!("{n} values of {what}"), format!("end of file after {} values", out.len()))
+            })?;
             for w in words {
                 if out.len() == n {
                     break;
@@ -116,9 +94,7 @@ pub(crate) fn positive(x: f64) -> bool {
 /// Parses a number as LAMMPS's `utils::numeric` accepts it: a C floating-point literal in decimal
 /// notation (no Fortran `D` exponents, no hexadecimal, no `inf`/`nan`).
 fn parse_lammps_float(word: &str) -> Option<f64> {
-    let ok = word
-        .bytes()
-        .all(|c| c.is_ascii_digit() || matches!(c, b'+' | b'-' | b'.' | b'e' | b'E'));
+    let ok = word.bytes().all(|c| c.is_ascii_digit() || matches!(c, b'+' | b'-' | b'.' | b'e' | b'E'));
     if !ok {
         return None;
     }
@@ -146,9 +122,6 @@ mod tests {
         let mut r = LineReader::new("pot.eam", "x\n1.0D+00\n");
         r.skip_line("header").unwrap();
         let e = r.read_list(1, "F(rho)").unwrap_err().to_string();
-        assert!(
-            e.contains("pot.eam") && e.contains("line 2") && e.contains("1.0D+00"),
-            "{e}"
-        );
+        assert!(e.contains("pot.eam") && e.contains("line 2") && e.contains("1.0D+00"), "{e}");
     }
 }

@@ -55,18 +55,14 @@ pub(crate) fn parse(file: &str, text: &str) -> Result<SetflData, PotentialError>
     let w = r.next_words("'Nelements Element1 …'")?;
     let ne = r.parse_usize(w[0], "the number of elements")?;
     if ne == 0 || w.len() != ne + 1 {
-        return Err(r.error(
-            format!("the number of elements followed by {ne} element names"),
-            format!("'{}'", w.join(" ")),
-        ));
+        return Err(
+            r.error(format!("the number of elements followed by {ne} element names"), format!("'{}'", w.join(" ")))
+        );
     }
     let names: Vec<String> = w[1..].iter().map(|s| s.to_string()).collect();
     let w = r.next_words("'Nrho drho Nr dr cutoff'")?;
     if w.len() < 5 {
-        return Err(r.error(
-            "'Nrho drho Nr dr cutoff' (5 numbers)",
-            format!("'{}'", w.join(" ")),
-        ));
+        return Err(r.error("'Nrho drho Nr dr cutoff' (5 numbers)", format!("'{}'", w.join(" "))));
     }
     let nrho = r.parse_usize(w[0], "Nrho")?;
     let drho = r.parse_f64(w[1], "drho")?;
@@ -74,21 +70,13 @@ pub(crate) fn parse(file: &str, text: &str) -> Result<SetflData, PotentialError>
     let dr = r.parse_f64(w[3], "dr")?;
     let cutoff_a = r.parse_f64(w[4], "the cutoff")?;
     if nrho < 5 || nr < 5 || !positive(drho) || !positive(dr) || !positive(cutoff_a) {
-        return Err(r.error(
-            "Nrho ≥ 5, Nr ≥ 5 and positive drho, dr, cutoff",
-            format!("'{}'", w.join(" ")),
-        ));
+        return Err(r.error("Nrho ≥ 5, Nr ≥ 5 and positive drho, dr, cutoff", format!("'{}'", w.join(" "))));
     }
     let mut elements = Vec::with_capacity(ne);
     for name in names {
-        let w = r.next_words(&format!(
-            "'atomic-number mass lattice-constant lattice-type' of {name}"
-        ))?;
+        let w = r.next_words(&format!("'atomic-number mass lattice-constant lattice-type' of {name}"))?;
         if w.len() < 2 {
-            return Err(r.error(
-                format!("'atomic-number mass …' of {name}"),
-                format!("'{}'", w.join(" ")),
-            ));
+            return Err(r.error(format!("'atomic-number mass …' of {name}"), format!("'{}'", w.join(" "))));
         }
         let atomic_number = r.parse_usize(w[0], &format!("the atomic number of {name}"))?;
         let mass_amu = r.parse_f64(w[1], &format!("the mass of {name}"))?;
@@ -99,15 +87,7 @@ pub(crate) fn parse(file: &str, text: &str) -> Result<SetflData, PotentialError>
         let lattice_type = w.get(3).unwrap_or(&"").to_string();
         let frho = r.read_list(nrho, &format!("F(rho) of {name}"))?;
         let rhor = r.read_list(nr, &format!("rho(r) of {name}"))?;
-        elements.push(SetflElement {
-            name,
-            atomic_number,
-            mass_amu,
-            lattice_constant_a,
-            lattice_type,
-            frho,
-            rhor,
-        });
+        elements.push(SetflElement { name, atomic_number, mass_amu, lattice_constant_a, lattice_type, frho, rhor });
     }
     let mut z2r = Vec::new();
     for i in 0..ne {
@@ -116,14 +96,7 @@ pub(crate) fn parse(file: &str, text: &str) -> Result<SetflData, PotentialError>
             z2r.push(r.read_list(nr, &what)?);
         }
     }
-    Ok(SetflData {
-        comments,
-        drho,
-        dr,
-        cutoff_a,
-        elements,
-        z2r,
-    })
+    Ok(SetflData { comments, drho, dr, cutoff_a, elements, z2r })
 }
 
 impl SetflData {
@@ -155,11 +128,7 @@ impl SetflData {
         let _ = writeln!(s, "{} {}", self.elements.len(), names.join(" "));
         let nrho = self.elements[0].frho.len();
         let nr = self.elements[0].rhor.len();
-        let _ = writeln!(
-            s,
-            "{nrho} {:.16e} {nr} {:.16e} {:.16e}",
-            self.drho, self.dr, self.cutoff_a
-        );
+        let _ = writeln!(s, "{nrho} {:.16e} {nr} {:.16e} {:.16e}", self.drho, self.dr, self.cutoff_a);
         let list = |s: &mut String, v: &[f64]| {
             for chunk in v.chunks(5) {
                 let line: Vec<String> = chunk.iter().map(|x| format!("{x:.16e}")).collect();
@@ -167,11 +136,7 @@ impl SetflData {
             }
         };
         for e in &self.elements {
-            let _ = writeln!(
-                s,
-                "{} {} {} {}",
-                e.atomic_number, e.mass_amu, e.lattice_constant_a, e.lattice_type
-            );
+            let _ = writeln!(s, "{} {} {} {}", e.atomic_number, e.mass_amu, e.lattice_constant_a, e.lattice_type);
             list(&mut s, &e.frho);
             list(&mut s, &e.rhor);
         }
@@ -205,19 +170,13 @@ mod tests {
     fn element_count_must_match_names() {
         let bad = TINY.replace("1 Cu", "2 Cu");
         let e = parse("bad.eam.alloy", &bad).unwrap_err().to_string();
-        assert!(
-            e.contains("bad.eam.alloy") && e.contains("line 4") && e.contains("2 element names"),
-            "{e}"
-        );
+        assert!(e.contains("bad.eam.alloy") && e.contains("line 4") && e.contains("2 element names"), "{e}");
     }
 
     #[test]
     fn truncated_pair_table_is_reported() {
         let bad = TINY.replace("9 8 7 6 5\n", "9 8 7\n");
         let e = parse("cut.eam.alloy", &bad).unwrap_err().to_string();
-        assert!(
-            e.contains("r*phi(r) of Cu-Cu") && e.contains("end of file"),
-            "{e}"
-        );
+        assert!(e.contains("r*phi(r) of Cu-Cu") && e.contains("end of file"), "{e}");
     }
 }

@@ -106,9 +106,7 @@ mod tests {
     #[test]
     fn values_and_slopes_are_continuous_at_nodes() {
         let d = 0.05;
-        let f: Vec<f64> = (0..50)
-            .map(|k| (k as f64 * d).sin() * (-(k as f64) * d).exp())
-            .collect();
+        let f: Vec<f64> = (0..50).map(|k| (k as f64 * d).sin() * (-(k as f64) * d).exp()).collect();
         let s = interpolate(&f, d);
         for m in 0..48 {
             assert!((value(&s[m], 1.0) - value(&s[m + 1], 0.0)).abs() < 1e-14);

@@ -93,22 +93,17 @@ pub fn cutoff_a() -> f64 {
 pub fn setfl() -> SetflData {
     let rc = cutoff_a();
     let dr = rc / (N - 1) as f64;
-    let r: Vec<f64> = (0..N)
-        .map(|k| if k == N - 1 { rc } else { k as f64 * dr })
-        .map(|r| r.max(0.5))
-        .collect();
+    let r: Vec<f64> = (0..N).map(|k| if k == N - 1 { rc } else { k as f64 * dr }).map(|r| r.max(0.5)).collect();
     let rhor: Vec<f64> = r.iter().map(|&r| density(r)).collect();
     let z2r: Vec<f64> = r.iter().map(|&r| r * pair(r)).collect();
     let fmax = rhor.iter().cloned().fold(f64::MIN, f64::max);
     let rhomax = fmax.max(2.0 * CU.rhoe).max(100.0);
     let drho = rhomax / (N - 1) as f64;
-    let frho: Vec<f64> = (0..N)
-        .map(|k| if k == N - 1 { rhomax } else { k as f64 * drho })
-        .map(embedding)
-        .collect();
+    let frho: Vec<f64> = (0..N).map(|k| if k == N - 1 { rhomax } else { k as f64 * drho }).map(embedding).collect();
     SetflData {
         comments: [
-            "Cu, Zhou-Johnson-Wadley 2004 (PRB 69, 144113), analytic form tabulated by nanoindent (builtin:Cu-zjw04)".into(),
+            "Cu, Zhou-Johnson-Wadley 2004 (PRB 69, 144113), analytic form tabulated by nanoindent (builtin:Cu-zjw04)"
+                .into(),
             "X. W. Zhou, R. A. Johnson, H. N. G. Wadley, Phys. Rev. B 69, 144113 (2004)".into(),
             "2000 points in r and rho; r < 0.5 A taken at 0.5 A; rc = 5th fcc shell".into(),
         ],

@@ -13,10 +13,6 @@ pub fn potential(name: &str) -> String {
     if name.starts_with("builtin:") {
         name.to_string()
     } else {
-        data_dir()
-            .join("potentials")
-            .join(name)
-            .to_string_lossy()
-            .into_owned()
+        data_dir().join("potentials").join(name).to_string_lossy().into_owned()
     }
 }
