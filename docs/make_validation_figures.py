@@ -1,0 +1,60 @@
+"""Draws the figures of docs/validation.md from run folders (matplotlib).
+
+Usage: python3 make_validation_figures.py LAMMPS_TXT OURS_K10 FORCE K100 K1000
+(each run folder made by `nanoindent run tests/data/lammps/indent/nanoindent.toml`, with the
+contact settings named in validation.md).
+"""
+import csv
+import sys
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+
+EV_PER_A_TO_NN = 1.602176634
+
+
+def ours(folder, column="load_nN"):
+    rows = list(csv.DictReader(open(f"{folder}/load_depth.csv")))
+    return [float(r["depth_A"]) for r in rows], [float(r[column]) for r in rows]
+
+
+def lammps(path):
+    d, l = [], []
+    for line in open(path):
+        if line.startswith("#"):
+            continue
+        w = line.split()
+        d.append(float(w[1]))
+        l.append(float(w[2]) * EV_PER_A_TO_NN)
+    return d, l
+
+
+lmp, k10, force, k100, k1000 = sys.argv[1:6]
+fig, ax = plt.subplots(figsize=(7, 4.5))
+d, l = lammps(lmp)
+ax.plot(d, l, "k-", lw=3, alpha=0.35, label="LAMMPS fix indent, K = 10 eV/Å³")
+d, l = ours(k10)
+ax.plot(d, l, "C0-", lw=1.2, label="nanoindent, K = 10 eV/Å³")
+ax.set_xlabel("depth (Å)")
+ax.set_ylabel("load (nN per layer)")
+ax.set_xlim(0, 15)
+ax.legend()
+ax.set_title("Cu_u3 slab 19.9 nm × 10.2 nm, cylinder R = 3.6 nm, 72 m/s, 0 K")
+fig.tight_layout()
+fig.savefig("img/md_vs_lammps.png", dpi=120)
+
+fig, ax = plt.subplots(figsize=(7, 4.5))
+for folder, label, style in [(force, "force-based, F = 2md/Δt²", "k-"), (k10, "potential, K = 10 eV/Å³", "C0-"),
+                             (k100, "potential, K = 100 eV/Å³", "C1-"), (k1000, "potential, K = 1000 eV/Å³", "C2-")]:
+    d, l = ours(folder)
+    ax.plot(d, l, style, lw=1.2, label=label)
+ax.set_xlabel("depth (Å)")
+ax.set_ylabel("load (nN per layer)")
+ax.set_xlim(0, 8)
+ax.set_ylim(0, 25)
+ax.legend()
+ax.set_title("contact laws before the first load drop (same model)")
+fig.tight_layout()
+fig.savefig("img/contact_laws.png", dpi=120)
