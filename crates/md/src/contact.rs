@@ -139,6 +139,22 @@ mod tests {
     }
 
     #[test]
+    fn force_based_contact_on_a_wedge_lands_the_atom_on_the_face() {
+        let shape = Shape::Wedge { included_angle_deg: 120.0, tip_radius_a: 0.0 };
+        let mut atoms = Atoms::new(vec![Vec2::new(4.0, 2.4)], 63.546); // 0.09 Å inside the right face
+        atoms.v[0] = Vec2::new(-0.3, 0.5);
+        let dt = 0.002;
+        let mut contact = ForceContact::new(1);
+        let load = contact.pre_kick(&shape, Vec2::ZERO, &mut atoms, dt);
+        let n_r = Vec2::new(0.5, -(3f64.sqrt()) / 2.0);
+        assert!(atoms.f[0].normalize().abs_diff_eq(n_r, 1e-12), "pushed along the face normal");
+        initial_integrate(&mut atoms, dt);
+        let p = atoms.x[0];
+        assert!((p.y - p.x * 30f64.to_radians().tan()).abs() < 1e-12, "ends on the face");
+        assert!(load.y > 0.0 && load.x < 0.0);
+    }
+
+    #[test]
     fn potential_contact_matches_lammps_fix_indent_for_n_3() {
         let shape = Shape::Cylinder { radius_a: 10.0 };
         let tip = Vec2::ZERO;

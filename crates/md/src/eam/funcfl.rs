@@ -5,7 +5,7 @@
 //! is used); line 3 "Nrho drho Nr dr cutoff"; then F(ρ) [Nrho], Z(r) [Nr], ρ(r) [Nr]. Z is an
 //! effective charge in √(Hartree·Bohr): r·φ(r) = 27.2·0.529·Z(r)².
 
-use super::reader::{LineReader, positive};
+use super::reader::{GridHeader, LineReader, positive};
 use super::{EamTables, PotentialError};
 use nanoindent_core::units::HARTREE_BOHR_EV_A;
 
@@ -31,18 +31,7 @@ pub(crate) fn parse(file: &str, text: &str) -> Result<Funcfl, PotentialError> {
     }
     r.parse_usize(w[0], "the atomic number")?;
     let mass = r.parse_f64(w[1], "the mass")?;
-    let w = r.next_words("'Nrho drho Nr dr cutoff'")?;
-    if w.len() < 5 {
-        return Err(r.error("'Nrho drho Nr dr cutoff' (5 numbers)", format!("'{}'", w.join(" "))));
-    }
-    let nrho = r.parse_usize(w[0], "Nrho")?;
-    let drho = r.parse_f64(w[1], "drho")?;
-    let nr = r.parse_usize(w[2], "Nr")?;
-    let dr = r.parse_f64(w[3], "dr")?;
-    let cut = r.parse_f64(w[4], "the cutoff")?;
-    if nrho < 6 || nr < 6 || !positive(drho) || !positive(dr) || !positive(cut) {
-        return Err(r.error("Nrho ≥ 6, Nr ≥ 6 and positive drho, dr, cutoff", format!("'{}'", w.join(" "))));
-    }
+    let GridHeader { nrho, drho, nr, dr, cutoff: cut } = r.grid_header(6)?;
     if !positive(mass) {
         return Err(PotentialError::Format {
             file: file.into(),

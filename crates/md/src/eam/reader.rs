@@ -86,6 +86,40 @@ impl<'a> LineReader<'a> {
     }
 }
 
+/// The grid line "Nrho drho Nr dr cutoff" shared by funcfl and setfl files.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct GridHeader {
+    pub(crate) nrho: usize,
+    pub(crate) drho: f64,
+    pub(crate) nr: usize,
+    pub(crate) dr: f64,
+    pub(crate) cutoff: f64,
+}
+
+impl LineReader<'_> {
+    /// Reads the grid line; both grids need at least `min_points` points and positive spacings.
+    pub(crate) fn grid_header(&mut self, min_points: usize) -> Result<GridHeader, PotentialError> {
+        let w = self.next_words("'Nrho drho Nr dr cutoff'")?;
+        if w.len() < 5 {
+            return Err(self.error("'Nrho drho Nr dr cutoff' (5 numbers)", format!("'{}'", w.join(" "))));
+        }
+        let h = GridHeader {
+            nrho: self.parse_usize(w[0], "Nrho")?,
+            drho: self.parse_f64(w[1], "drho")?,
+            nr: self.parse_usize(w[2], "Nr")?,
+            dr: self.parse_f64(w[3], "dr")?,
+            cutoff: self.parse_f64(w[4], "the cutoff")?,
+        };
+        if h.nrho < min_points || h.nr < min_points || !positive(h.drho) || !positive(h.dr) || !positive(h.cutoff) {
+            return Err(self.error(
+                format!("Nrho ≥ {min_points}, Nr ≥ {min_points} and positive drho, dr, cutoff"),
+                format!("'{}'", w.join(" ")),
+            ));
+        }
+        Ok(h)
+    }
+}
+
 /// True for a finite number above zero (false for NaN).
 pub(crate) fn positive(x: f64) -> bool {
     x.is_finite() && x > 0.0

@@ -5,7 +5,7 @@
 //! ρ(r) [Nr]; then r·φ(r) [Nr] (eV·Å) for the pairs i ≥ j in the order (1,1), (2,1), (2,2), …
 //! LAMMPS uses these arrays as they are (no re-gridding), with ρ_max = (Nrho−1)·drho.
 
-use super::reader::{LineReader, positive};
+use super::reader::{GridHeader, LineReader};
 use super::{EamTables, PotentialError};
 use std::fmt::Write;
 
@@ -60,18 +60,7 @@ pub(crate) fn parse(file: &str, text: &str) -> Result<SetflData, PotentialError>
         );
     }
     let names: Vec<String> = w[1..].iter().map(|s| s.to_string()).collect();
-    let w = r.next_words("'Nrho drho Nr dr cutoff'")?;
-    if w.len() < 5 {
-        return Err(r.error("'Nrho drho Nr dr cutoff' (5 numbers)", format!("'{}'", w.join(" "))));
-    }
-    let nrho = r.parse_usize(w[0], "Nrho")?;
-    let drho = r.parse_f64(w[1], "drho")?;
-    let nr = r.parse_usize(w[2], "Nr")?;
-    let dr = r.parse_f64(w[3], "dr")?;
-    let cutoff_a = r.parse_f64(w[4], "the cutoff")?;
-    if nrho < 5 || nr < 5 || !positive(drho) || !positive(dr) || !positive(cutoff_a) {
-        return Err(r.error("Nrho ≥ 5, Nr ≥ 5 and positive drho, dr, cutoff", format!("'{}'", w.join(" "))));
-    }
+    let GridHeader { nrho, drho, nr, dr, cutoff: cutoff_a } = r.grid_header(5)?;
     let mut elements = Vec::with_capacity(ne);
     for name in names {
         let w = r.next_words(&format!("'atomic-number mass lattice-constant lattice-type' of {name}"))?;
