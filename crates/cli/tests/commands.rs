@@ -106,6 +106,13 @@ fn bench_md_prints_one_json_line() {
 }
 
 #[test]
+fn bench_gimp_prints_one_json_line() {
+    let v = json(&bin().args(["--threads", "1", "bench", "gimp", "--cells", "20", "--steps", "5"]).output().unwrap());
+    assert_eq!(v["points"].as_u64(), Some(1600));
+    assert!(v["point_updates_per_s"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
 fn the_written_builtin_potential_reads_back_identically() {
     let dir = std::env::temp_dir().join(format!("nanoindent-pot-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();

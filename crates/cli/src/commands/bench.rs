@@ -13,6 +13,58 @@ use std::time::Instant;
 pub enum Bench {
     /// NVE at 300 K on a periodic triangular crystal of NX atoms per row and NY rows.
     Md(MdArgs),
+    /// MUSL steps of a periodic elastic block of material points (4 per cell).
+    Gimp(GimpArgs),
+}
+
+/// Arguments of `bench gimp`.
+#[derive(clap::Args, Debug)]
+pub struct GimpArgs {
+    /// Cells along x and y (4 points per cell).
+    #[arg(long, default_value_t = 160)]
+    pub cells: usize,
+    /// Steps to time.
+    #[arg(long, default_value_t = 200)]
+    pub steps: u64,
+}
+
+/// MUSL benchmark: prints points, steps, seconds, point_updates_per_s.
+fn run_gimp(a: GimpArgs) -> Result<()> {
+    use nanoindent_gimp::{Grid, LinearElastic, Points, Solver};
+    let eam = Eam::load(nanoindent_md::eam::BUILTIN_ZJW04)?;
+    let lat = lattice_properties(&eam);
+    let material = LinearElastic {
+        c11: lat.c11,
+        c12: lat.c12,
+        c66: lat.c66,
+        density: eam.mass_amu / lat.lattice().area_per_atom(),
+    };
+    let h = 2.0 * lat.r0_a;
+    let n = a.cells;
+    let grid = Grid::new(Vec2::ZERO, h, n, n, [true, true]);
+    let points = Points::fill_rectangle(Vec2::ZERO, Vec2::splat(n as f64 * h), h, 2, material.density);
+    let mut s = Solver::new(grid, points, material);
+    let k = std::f64::consts::TAU / (n as f64 * h);
+    for (v, x) in s.points.v.iter_mut().zip(&s.points.x) {
+        *v = Vec2::new((k * x.y).sin(), (k * x.x).cos()) * 0.05;
+    }
+    let dt = 0.2 * s.stable_dt();
+    let t0 = Instant::now();
+    for _ in 0..a.steps {
+        s.step(dt);
+    }
+    let seconds = t0.elapsed().as_secs_f64();
+    let np = s.points.len();
+    let out = serde_json::json!({
+        "points": np,
+        "steps": a.steps,
+        "seconds": seconds,
+        "point_updates_per_s": np as f64 * a.steps as f64 / seconds,
+        "threads": rayon::current_num_threads(),
+        "scheme": "MUSL",
+    });
+    println!("{}", serde_json::to_string(&out)?);
+    Ok(())
 }
 
 /// Arguments of `bench md`.
@@ -43,7 +95,10 @@ pub struct MdArgs {
 
 /// Runs the benchmark and prints atoms, steps, seconds, atom_steps_per_s.
 pub fn run(b: Bench) -> Result<()> {
-    let Bench::Md(a) = b;
+    let a = match b {
+        Bench::Md(a) => a,
+        Bench::Gimp(g) => return run_gimp(g),
+    };
     if a.ny % 2 != 0 || a.nx == 0 || a.ny == 0 {
         bail!(
             "--ny must be even and --nx, --ny positive (a periodic triangular crystal), got nx = {}, ny = {}",

@@ -1,0 +1,250 @@
+//! One explicit GIMP step (physics.md §1.4) in three variants:
+//! * USF: stresses from the grid velocities before the momentum update;
+//! * USL: stresses from the updated grid velocities;
+//! * MUSL (default): the updated point momenta are mapped back to the grid, and the stresses come
+//!   from those velocities (Sulsky et al. 1995).
+//!
+//! Common steps: weights at the current positions; particle-to-grid mass, momentum and internal
+//! force f_i = −Σ_p A_p σ_p·∇S_ip; nodal velocities (nodes below a small mass are left at rest);
+//! momentum update with fixed nodes held at zero; grid-to-particle FLIP velocity and position
+//! update.
+
+use crate::grid::{Grid, GridShape};
+use crate::material::LinearElastic;
+use crate::points::Points;
+use crate::weights::stencil;
+use nanoindent_core::units::FORCE_OVER_MASS_TO_A_PER_PS2;
+use nanoindent_core::{Mat2, Sym2, Vec2};
+use rayon::prelude::*;
+
+/// Update scheme.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Scheme {
+    /// Update stress first.
+    Usf,
+    /// Update stress last.
+    Usl,
+    /// Modified update stress last.
+    Musl,
+}
+
+/// The 3 × 3 nodes of one point: first node indices and the 1D weights with their derivatives.
+#[derive(Clone, Copy, Debug, Default)]
+struct Stencil {
+    first: [i64; 2],
+    wx: [(f64, f64); 3],
+    wy: [(f64, f64); 3],
+}
+
+/// A GIMP model: grid, points, material and scheme.
+#[derive(Clone, Debug)]
+pub struct Solver {
+    /// The background grid.
+    pub grid: Grid,
+    /// The material points.
+    pub points: Points,
+    /// The material.
+    pub material: LinearElastic,
+    /// The update scheme.
+    pub scheme: Scheme,
+    /// Nodes with less than this fraction of the largest nodal mass are treated as empty.
+    pub small_mass_fraction: f64,
+    stencils: Vec<Stencil>,
+    /// Updated nodal velocities of the step (scratch).
+    v_new: Vec<Vec2>,
+}
+
+impl Solver {
+    /// A solver (MUSL by default).
+    pub fn new(grid: Grid, points: Points, material: LinearElastic) -> Self {
+        Solver {
+            grid,
+            points,
+            material,
+            scheme: Scheme::Musl,
+            small_mass_fraction: 1e-10,
+            stencils: Vec::new(),
+            v_new: Vec::new(),
+        }
+    }
+
+    /// The largest stable time step by the CFL condition with factor 0.5, ps:
+    /// Δt = 0.5 h / max_p(c_L + |v_p|).
+    pub fn stable_dt(&self) -> f64 {
+        let vmax = self.points.v.iter().map(|v| v.length()).fold(0.0, f64::max);
+        0.5 * self.grid.shape.h / (self.material.c_longitudinal() + vmax)
+    }
+
+    fn compute_stencils(&mut self) {
+        let g = self.grid.shape;
+        let (h, o) = (g.h, g.origin);
+        let p = &self.points;
+        self.stencils.resize(p.len(), Stencil::default());
+        self.stencils.par_iter_mut().with_min_len(4096).zip(p.x.par_iter()).zip(p.half_width.par_iter()).for_each(
+            |((s, x), &lp)| {
+                let (fx, wx) = stencil(x.x, o.x, h, lp);
+                let (fy, wy) = stencil(x.y, o.y, h, lp);
+                *s = Stencil { first: [fx, fy], wx, wy };
+            },
+        );
+    }
+
+    /// Calls `f(node, S, ∇S)` for the nodes of point `p`.
+    #[inline(always)]
+    fn for_nodes(grid: &GridShape, s: &Stencil, mut f: impl FnMut(usize, f64, Vec2)) {
+        for (b, &(sy, dy)) in s.wy.iter().enumerate() {
+            for (a, &(sx, dx)) in s.wx.iter().enumerate() {
+                let w = sx * sy;
+                if w == 0.0 && dx * sy == 0.0 && sx * dy == 0.0 {
+                    continue;
+                }
+                if let Some(n) = grid.index(s.first[0] + a as i64, s.first[1] + b as i64) {
+                    f(n, w, Vec2::new(dx * sy, sx * dy));
+                }
+            }
+        }
+    }
+
+    /// Mass and momentum to the grid; nodal velocities (empty and fixed nodes at rest).
+    fn map_momentum(&mut self) {
+        self.grid.reset();
+        let (grid, pts) = (&mut self.grid, &self.points);
+        for (p, s) in self.stencils.iter().enumerate() {
+            let (m, v) = (pts.mass[p], pts.v[p]);
+            let (mass, mom) = (&mut grid.mass, &mut grid.momentum);
+            let g = grid.shape;
+            Self::for_nodes(&g, s, |n, w, _| {
+                mass[n] += w * m;
+                mom[n] += v * (w * m);
+            });
+        }
+        let cutoff = grid.mass.iter().cloned().fold(0.0, f64::max) * self.small_mass_fraction;
+        for ((v, (&m, p)), &fixed) in
+            grid.velocity.iter_mut().zip(grid.mass.iter().zip(&grid.momentum)).zip(&grid.fixed)
+        {
+            *v = if m > cutoff && !fixed { *p / m } else { Vec2::ZERO };
+        }
+    }
+
+    /// Internal forces f_i = −Σ_p A_p σ_p·∇S_ip.
+    fn map_forces(&mut self) {
+        let (grid, pts) = (&mut self.grid, &self.points);
+        let g = grid.shape;
+        let force = &mut grid.force;
+        for (p, s) in self.stencils.iter().enumerate() {
+            let (a, sig) = (pts.area[p], pts.stress[p]);
+            Self::for_nodes(&g, s, |n, _, grad| {
+                force[n] -= sig.dot(grad) * a;
+            });
+        }
+    }
+
+    /// Stress, deformation gradient and area from the nodal velocities `grid.velocity`.
+    fn update_stress(&mut self, dt: f64) {
+        let grid = &self.grid;
+        let g = grid.shape;
+        let vel = &grid.velocity;
+        let mat = self.material;
+        let pts = &mut self.points;
+        pts.stress
+            .par_iter_mut()
+            .with_min_len(2048)
+            .zip(pts.strain.par_iter_mut())
+            .zip(pts.def_grad.par_iter_mut())
+            .zip(pts.area.par_iter_mut())
+            .zip(pts.area0.par_iter())
+            .zip(self.stencils.par_iter())
+            .for_each(|(((((sig, eps), f), area), &a0), s)| {
+                let mut l = Mat2::ZERO;
+                Self::for_nodes(&g, s, |n, _, grad| {
+                    let v = vel[n];
+                    l += Mat2::from_cols(v * grad.x, v * grad.y);
+                });
+                let de = Sym2::sym(l) * dt;
+                *sig += mat.stress_increment(de);
+                *eps += de;
+                *f = (Mat2::IDENTITY + l * dt) * *f;
+                *area = f.determinant() * a0;
+            });
+    }
+
+    /// One step of `dt` ps.
+    pub fn step(&mut self, dt: f64) {
+        self.compute_stencils();
+        self.map_momentum();
+        if self.scheme == Scheme::Usf {
+            self.update_stress(dt);
+        }
+        self.map_forces();
+        // momentum update; nodal accelerations (v_new − v_old)/Δt
+        let accel = FORCE_OVER_MASS_TO_A_PER_PS2;
+        let cutoff = self.grid.mass.iter().cloned().fold(0.0, f64::max) * self.small_mass_fraction;
+        let n_nodes = self.grid.mass.len();
+        let mut v_new = std::mem::take(&mut self.v_new);
+        v_new.clear();
+        v_new.resize(n_nodes, Vec2::ZERO);
+        let gr = &self.grid;
+        for (n, vn) in v_new.iter_mut().enumerate() {
+            let m = gr.mass[n];
+            if m > cutoff && !gr.fixed[n] {
+                *vn = gr.velocity[n] + gr.force[n] * (accel * dt / m);
+            }
+        }
+        // grid to points: FLIP velocity, positions with the new nodal velocities
+        {
+            let g = self.grid.shape;
+            let v_old = &self.grid.velocity;
+            let vn = &v_new;
+            let pts = &mut self.points;
+            pts.v.par_iter_mut().with_min_len(2048).zip(pts.x.par_iter_mut()).zip(self.stencils.par_iter()).for_each(
+                |((v, x), s)| {
+                    let (mut dv, mut vg) = (Vec2::ZERO, Vec2::ZERO);
+                    Self::for_nodes(&g, s, |n, w, _| {
+                        dv += (vn[n] - v_old[n]) * w;
+                        vg += vn[n] * w;
+                    });
+                    *v += dv;
+                    *x += vg * dt;
+                },
+            );
+        }
+        match self.scheme {
+            Scheme::Usf => {}
+            Scheme::Usl => {
+                std::mem::swap(&mut self.grid.velocity, &mut v_new);
+                self.update_stress(dt);
+            }
+            Scheme::Musl => {
+                // map the updated point momenta back (weights of the start of the step)
+                let (grid, pts) = (&mut self.grid, &self.points);
+                grid.momentum.iter_mut().for_each(|p| *p = Vec2::ZERO);
+                let g = grid.shape;
+                let mom = &mut grid.momentum;
+                for (p, s) in self.stencils.iter().enumerate() {
+                    let (m, v) = (pts.mass[p], pts.v[p]);
+                    Self::for_nodes(&g, s, |n, w, _| mom[n] += v * (w * m));
+                }
+                for ((v, (&m, p)), &fixed) in
+                    grid.velocity.iter_mut().zip(grid.mass.iter().zip(&grid.momentum)).zip(&grid.fixed)
+                {
+                    *v = if m > cutoff && !fixed { *p / m } else { Vec2::ZERO };
+                }
+                self.update_stress(dt);
+            }
+        }
+        self.v_new = v_new;
+    }
+
+    /// Strain energy Σ_p A0_p ½ σ_p:ε_p, eV.
+    pub fn strain_energy(&self) -> f64 {
+        let p = &self.points;
+        (0..p.len()).map(|k| p.area0[k] * self.material.energy_density(p.strain[k])).sum()
+    }
+
+    /// Grid mass and momentum sums (after a step's particle-to-grid map), for conservation checks.
+    pub fn grid_totals(&mut self) -> (f64, Vec2) {
+        self.compute_stencils();
+        self.map_momentum();
+        (self.grid.mass.iter().sum(), self.grid.momentum.iter().fold(Vec2::ZERO, |a, b| a + *b))
+    }
+}

@@ -1,0 +1,127 @@
+//! GIMP transfers conserve mass and momentum; a uniform translation is carried exactly; plane
+//! waves travel at c_L and c_T; free vibration conserves energy (MUSL).
+
+use nanoindent_core::Vec2;
+use nanoindent_gimp::{Grid, LinearElastic, Points, Scheme, Solver};
+
+/// The 2D lattice of the built-in ZJW04 Cu: C11, C12, C66 (eV/Å²) and density m/A (amu/Å²).
+fn copper() -> LinearElastic {
+    let area = 0.5 * 3f64.sqrt() * 2.44793f64.powi(2);
+    LinearElastic { c11: 5.17680, c12: 2.78109, c66: 1.19786, density: 63.546 / area }
+}
+
+/// A periodic box of `nx` × `ny` cells of size `h` filled with 2 × 2 points per cell.
+fn periodic_box(nx: usize, ny: usize, h: f64) -> Solver {
+    let grid = Grid::new(Vec2::ZERO, h, nx, ny, [true, true]);
+    let points = Points::fill_rectangle(Vec2::ZERO, Vec2::new(nx as f64 * h, ny as f64 * h), h, 2, copper().density);
+    Solver::new(grid, points, copper())
+}
+
+#[test]
+fn particle_to_grid_conserves_mass_and_momentum() {
+    let mut s = periodic_box(16, 12, 3.0);
+    for (k, v) in s.points.v.iter_mut().enumerate() {
+        *v = Vec2::new((k as f64 * 0.37).sin(), (k as f64 * 0.11).cos());
+    }
+    // points off their lattice positions
+    for (k, x) in s.points.x.iter_mut().enumerate() {
+        *x += Vec2::new((k as f64 * 1.7).sin(), (k as f64 * 2.3).cos()) * 0.4;
+    }
+    let m: f64 = s.points.mass.iter().sum();
+    let p = s.points.momentum();
+    let (gm, gp) = s.grid_totals();
+    assert!((gm - m).abs() < 1e-12 * m);
+    assert!((gp - p).length() < 1e-12 * m);
+    // a step without stresses or fixed nodes keeps the total momentum
+    s.step(0.005);
+    assert!((s.points.momentum() - p).length() < 1e-10 * m, "momentum after a step");
+}
+
+#[test]
+fn uniform_translation_is_carried_exactly() {
+    for scheme in [Scheme::Usf, Scheme::Usl, Scheme::Musl] {
+        let mut s = periodic_box(10, 10, 3.0);
+        s.scheme = scheme;
+        let v0 = Vec2::new(1.3, -0.7);
+        s.points.v.iter_mut().for_each(|v| *v = v0);
+        let x0 = s.points.x.clone();
+        for _ in 0..50 {
+            s.step(0.004);
+        }
+        for (k, v) in s.points.v.iter().enumerate() {
+            assert!((*v - v0).length() < 1e-12, "{scheme:?}: velocity of point {k}");
+            assert!((s.points.x[k] - x0[k] - v0 * 0.2).length() < 1e-10);
+            assert!(s.points.stress[k].norm() < 1e-12, "{scheme:?}: no stress from a translation");
+        }
+    }
+}
+
+/// Period of a standing wave of one wavelength along the box, from the first zero of its modal
+/// velocity, with initial velocity `dir · A sin(kx)`; returns the measured speed (Å/ps).
+fn wave_speed(dir: Vec2, scheme: Scheme) -> f64 {
+    let (nx, h) = (64usize, 2.0);
+    let mut s = periodic_box(nx, 4, h);
+    s.scheme = scheme;
+    let l = nx as f64 * h;
+    let k = std::f64::consts::TAU / l;
+    for (v, x) in s.points.v.iter_mut().zip(&s.points.x) {
+        *v = dir * (0.01 * (k * x.x).sin());
+    }
+    let modal = |s: &Solver| -> f64 {
+        s.points.v.iter().zip(&s.points.x).zip(&s.points.mass).map(|((v, x), m)| m * v.dot(dir) * (k * x.x).sin()).sum()
+    };
+    let dt = 0.2 * s.stable_dt();
+    let (mut t, mut q_prev) = (0.0, modal(&s));
+    loop {
+        s.step(dt);
+        t += dt;
+        let q = modal(&s);
+        if q <= 0.0 {
+            // linear interpolation of the zero crossing: a quarter period
+            let t0 = t - dt * q / (q - q_prev);
+            let omega = std::f64::consts::FRAC_PI_2 / t0;
+            return omega / k;
+        }
+        q_prev = q;
+        assert!(t < 100.0, "no zero crossing");
+    }
+}
+
+#[test]
+fn longitudinal_and_shear_waves_travel_at_their_speeds() {
+    let m = copper();
+    for scheme in [Scheme::Musl, Scheme::Usl] {
+        let cl = wave_speed(Vec2::new(1.0, 0.0), scheme);
+        let ct = wave_speed(Vec2::new(0.0, 1.0), scheme);
+        eprintln!(
+            "{scheme:?}: c_L {cl:.3} (theory {:.3}), c_T {ct:.3} (theory {:.3}) Å/ps",
+            m.c_longitudinal(),
+            m.c_shear()
+        );
+        assert!((cl / m.c_longitudinal() - 1.0).abs() < 0.01, "{scheme:?} c_L {cl}");
+        assert!((ct / m.c_shear() - 1.0).abs() < 0.01, "{scheme:?} c_T {ct}");
+    }
+    // physics.md §1.5: 6387 m/s and 3072 m/s for ZJW04
+    assert!((m.c_longitudinal() / 63.87 - 1.0).abs() < 2e-3 && (m.c_shear() / 30.72 - 1.0).abs() < 2e-3);
+}
+
+#[test]
+fn free_vibration_conserves_energy_with_musl() {
+    let mut s = periodic_box(32, 4, 2.0);
+    let k = std::f64::consts::TAU / 64.0;
+    for (v, x) in s.points.v.iter_mut().zip(&s.points.x) {
+        *v = Vec2::new(0.01 * (k * x.x).sin(), 0.0);
+    }
+    let e0 = s.points.kinetic_energy() + s.strain_energy();
+    let dt = 0.2 * s.stable_dt();
+    let period = 64.0 / s.material.c_longitudinal();
+    let steps = (3.0 * period / dt) as usize;
+    let mut worst: f64 = 0.0;
+    for _ in 0..steps {
+        s.step(dt);
+        let e = s.points.kinetic_energy() + s.strain_energy();
+        worst = worst.max((e - e0).abs() / e0);
+    }
+    eprintln!("MUSL free vibration over 3 periods ({steps} steps): max |ΔE|/E = {worst:.2e}");
+    assert!(worst < 0.02, "{worst}");
+}
