@@ -5,6 +5,7 @@
 pub mod csv;
 pub mod lammps_dump;
 pub mod plot;
+pub mod vtk;
 pub mod xyz;
 
 /// Why a file could not be read.
