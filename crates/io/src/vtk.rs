@@ -41,7 +41,11 @@ pub fn vtu_text(points: &[[f64; 2]], fields: &[Field]) -> String {
     let _ = writeln!(s, "\n</DataArray></Cells>");
     let _ = writeln!(s, "<PointData>");
     for f in fields {
-        let _ = writeln!(s, "<DataArray type=\"Float64\" Name=\"{}\" NumberOfComponents=\"{}\" format=\"ascii\">", f.name, f.components);
+        let _ = writeln!(
+            s,
+            "<DataArray type=\"Float64\" Name=\"{}\" NumberOfComponents=\"{}\" format=\"ascii\">",
+            f.name, f.components
+        );
         for chunk in f.values.chunks(f.components) {
             let line: Vec<String> = chunk.iter().map(|v| format!("{v}")).collect();
             let _ = writeln!(s, "{}", line.join(" "));
@@ -73,7 +77,10 @@ mod tests {
 
     #[test]
     fn vtu_has_points_cells_and_fields() {
-        let t = vtu_text(&[[0.0, 1.0], [2.0, 3.0]], &[Field { name: "velocity", components: 2, values: &[1.0, 2.0, 3.0, 4.0] }]);
+        let t = vtu_text(
+            &[[0.0, 1.0], [2.0, 3.0]],
+            &[Field { name: "velocity", components: 2, values: &[1.0, 2.0, 3.0, 4.0] }],
+        );
         assert!(t.contains("NumberOfPoints=\"2\""));
         assert!(t.contains("Name=\"velocity\" NumberOfComponents=\"2\""));
         assert!(t.contains("2 3 0"));
