@@ -35,8 +35,8 @@ pub struct Config {
     #[serde(default)]
     pub md: Md,
     /// Continuum settings (used by "gimp" and "coupled").
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub gimp: Option<toml::Table>,
+    #[serde(default)]
+    pub gimp: Gimp,
     /// Coupling settings (used by "coupled").
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub coupling: Option<toml::Table>,
@@ -147,6 +147,64 @@ fn default_skin() -> f64 {
 impl Default for Md {
     fn default() -> Self {
         Md { timestep_fs: default_dt(), skin_a: default_skin(), region_width_nm: None, region_height_nm: None }
+    }
+}
+
+/// Update scheme of the continuum.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum SchemeKind {
+    /// Modified update stress last.
+    Musl,
+    /// Update stress last.
+    Usl,
+    /// Update stress first.
+    Usf,
+}
+
+/// `[gimp]`.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Gimp {
+    /// Cell size of the background grid, Å (default two lattice spacings 2 r0).
+    #[serde(default, rename = "cell_size_A", skip_serializing_if = "Option::is_none")]
+    pub cell_size_a: Option<f64>,
+    /// Material points per cell along each direction.
+    #[serde(default = "default_ppd")]
+    pub points_per_direction: usize,
+    /// MD steps per GIMP step: the GIMP step is this many `md.timestep_fs`.
+    #[serde(default = "default_substeps")]
+    pub md_steps_per_step: usize,
+    /// "musl", "usl" or "usf".
+    #[serde(default = "default_scheme")]
+    pub scheme: SchemeKind,
+    /// Grid levels (refinement towards the MD region); this version has one.
+    #[serde(default = "default_levels")]
+    pub levels: usize,
+}
+
+fn default_ppd() -> usize {
+    2
+}
+fn default_substeps() -> usize {
+    5
+}
+fn default_scheme() -> SchemeKind {
+    SchemeKind::Musl
+}
+fn default_levels() -> usize {
+    1
+}
+
+impl Default for Gimp {
+    fn default() -> Self {
+        Gimp {
+            cell_size_a: None,
+            points_per_direction: default_ppd(),
+            md_steps_per_step: default_substeps(),
+            scheme: default_scheme(),
+            levels: default_levels(),
+        }
     }
 }
 
@@ -442,15 +500,23 @@ impl Config {
         if !(md.skin_a.is_finite() && md.skin_a >= 0.0) {
             bail!("md.skin_A = {}: must be 0 or more", md.skin_a);
         }
-        if self.method != Method::Md {
-            bail!(
-                "method = \"{}\": not available in this version; use method = \"md\"",
-                match self.method {
-                    Method::Gimp => "gimp",
-                    Method::Coupled => "coupled",
-                    Method::Md => "md",
-                }
-            );
+        if self.method == Method::Coupled {
+            bail!("method = \"coupled\": not available in this version; use method = \"md\" or \"gimp\"");
+        }
+        if self.method == Method::Gimp {
+            let g = &self.gimp;
+            if g.levels != 1 {
+                bail!("gimp.levels = {}: this version has one grid level (refinement is not available yet)", g.levels);
+            }
+            if g.points_per_direction == 0 || g.points_per_direction > 4 {
+                bail!("gimp.points_per_direction = {}: must be 1 to 4", g.points_per_direction);
+            }
+            if g.md_steps_per_step == 0 {
+                bail!("gimp.md_steps_per_step = 0: must be at least 1");
+            }
+            if let Some(h) = g.cell_size_a {
+                positive("gimp.cell_size_A", h)?;
+            }
         }
         let ind = &self.indenter;
         match ind.shape {

@@ -2,6 +2,7 @@
 
 mod commands;
 mod config;
+mod continuum;
 mod indent;
 mod model;
 

@@ -93,6 +93,22 @@ pub fn duration_ps(cfg: &Config, motion: &Motion) -> f64 {
     cfg.run.duration_ps.map_or(stages, |t| t.min(stages))
 }
 
+/// The indenter stages of a configuration in internal units.
+pub fn stages(cfg: &Config) -> Vec<Stage> {
+    cfg.indenter
+        .stages
+        .iter()
+        .map(|s| Stage {
+            velocity_a_per_ps: s.velocity_m_per_s * M_PER_S_TO_A_PER_PS,
+            until: match (s.to_depth_nm, s.duration_ps) {
+                (Some(d), _) => StageEnd::Depth(d * NM_TO_A),
+                (None, Some(t)) => StageEnd::Duration(t),
+                (None, None) => unreachable!("validated"),
+            },
+        })
+        .collect()
+}
+
 /// Builds the model (not yet relaxed).
 pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
     let (eam, lat) = load_material(cfg)?;
@@ -123,19 +139,7 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
         ContactKind::Force => ContactLaw::Force,
         ContactKind::Potential => ContactLaw::Potential { stiffness: ind.stiffness_ev_per_a3, exponent: ind.exponent },
     };
-    let stages = ind
-        .stages
-        .iter()
-        .map(|s| Stage {
-            velocity_a_per_ps: s.velocity_m_per_s * M_PER_S_TO_A_PER_PS,
-            until: match (s.to_depth_nm, s.duration_ps) {
-                (Some(d), _) => StageEnd::Depth(d * NM_TO_A),
-                (None, Some(t)) => StageEnd::Duration(t),
-                (None, None) => unreachable!("validated"),
-            },
-        })
-        .collect();
-    let motion = Motion::new(stages);
+    let motion = Motion::new(stages(cfg));
     let t = &cfg.temperature;
     let target = t.target_k.unwrap_or(t.initial_k);
     let thermostat = match t.thermostat {

@@ -35,7 +35,8 @@ fn good_configs_pass_check() {
         let o = bin().arg("check").arg(&f).output().unwrap();
         assert!(o.status.success(), "{}: {}", f.display(), String::from_utf8_lossy(&o.stderr));
         let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-        assert!(v["atoms"].as_u64().unwrap() > 0 && v["steps"].as_u64().unwrap() > 0, "{}", f.display());
+        let size = v["atoms"].as_u64().or(v["points"].as_u64()).unwrap_or(0);
+        assert!(size > 0 && v["steps"].as_u64().unwrap() > 0, "{}", f.display());
     }
 }
 
@@ -117,5 +118,28 @@ fn a_run_leaves_its_files_and_never_overwrites() {
     let o = bin().arg("run").arg("--out").arg(&out).args(["--set", "run.duration_ps=0.1"]).output().unwrap();
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("never overwrites"));
+    std::fs::remove_dir_all(&out).ok();
+}
+
+#[test]
+fn a_continuum_run_writes_paraview_files_and_an_elastic_curve() {
+    let out = tmp("gimp");
+    let cfg = root().join("tests/config/good/gimp_continuum.toml");
+    let o = bin().arg("run").arg(&cfg).arg("--out").arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["load_depth.csv", "thermo.csv", "points.pvd", "points_000000.vtu", "summary.json", "load_depth.png"] {
+        assert!(out.join(f).exists(), "missing {f}");
+    }
+    let pvd = std::fs::read_to_string(out.join("points.pvd")).unwrap();
+    assert!(pvd.matches("<DataSet").count() >= 2);
+    let vtu = std::fs::read_to_string(out.join("points_000000.vtu")).unwrap();
+    for field in ["velocity_A_per_ps", "stress_eV_per_A2", "level"] {
+        assert!(vtu.contains(field), "vtu lacks {field}");
+    }
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["method"], "gimp");
+    // loaded 5 Å into an elastic block: a positive load of the order of the MD one (a few nN)
+    let max = s["max_load_nN"].as_f64().unwrap();
+    assert!(max > 1.0 && max < 50.0, "max load {max}");
     std::fs::remove_dir_all(&out).ok();
 }

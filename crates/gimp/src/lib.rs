@@ -14,4 +14,4 @@ pub mod weights;
 pub use grid::{Grid, GridShape};
 pub use material::LinearElastic;
 pub use points::Points;
-pub use solver::{Scheme, Solver};
+pub use solver::{RigidIndenter, Scheme, Solver};

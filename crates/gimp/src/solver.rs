@@ -13,8 +13,8 @@ use crate::grid::{Grid, GridShape};
 use crate::material::LinearElastic;
 use crate::points::Points;
 use crate::weights::stencil;
-use nanoindent_core::units::FORCE_OVER_MASS_TO_A_PER_PS2;
-use nanoindent_core::{Mat2, Sym2, Vec2};
+use nanoindent_core::units::{FORCE_OVER_MASS_TO_A_PER_PS2, MVV_TO_EV};
+use nanoindent_core::{Mat2, Shape, Sym2, Vec2};
 use rayon::prelude::*;
 
 /// Update scheme.
@@ -50,8 +50,24 @@ pub struct Solver {
     /// Nodes with less than this fraction of the largest nodal mass are treated as empty.
     pub small_mass_fraction: f64,
     stencils: Vec<Stencil>,
+    /// A rigid indenter acting on the grid, if any.
+    pub indenter: Option<RigidIndenter>,
+    /// Force on the indenter in the last step, eV/Å.
+    pub indenter_force: Vec2,
     /// Updated nodal velocities of the step (scratch).
     v_new: Vec<Vec2>,
+}
+
+/// A rigid indenter for the continuum: shape, tip position at the end of the coming step, and
+/// velocity.
+#[derive(Clone, Copy, Debug)]
+pub struct RigidIndenter {
+    /// Shape.
+    pub shape: Shape,
+    /// Tip position at the end of the step, Å.
+    pub tip: Vec2,
+    /// Velocity of the indenter, Å/ps.
+    pub velocity: Vec2,
 }
 
 impl Solver {
@@ -64,6 +80,8 @@ impl Solver {
             scheme: Scheme::Musl,
             small_mass_fraction: 1e-10,
             stencils: Vec::new(),
+            indenter: None,
+            indenter_force: Vec2::ZERO,
             v_new: Vec::new(),
         }
     }
@@ -190,6 +208,7 @@ impl Solver {
                 *vn = gr.velocity[n] + gr.force[n] * (accel * dt / m);
             }
         }
+        self.contact(&mut v_new, dt);
         // grid to points: FLIP velocity, positions with the new nodal velocities
         {
             let g = self.grid.shape;
@@ -233,6 +252,41 @@ impl Solver {
             }
         }
         self.v_new = v_new;
+    }
+
+    /// Rigid contact on the grid: a node with mass that lies inside the indenter (at its
+    /// end-of-step position) and whose velocity still moves into it, (v − v_ind)·n < 0 along the
+    /// outward normal n, loses that normal part (perfectly inelastic contact: the grid then
+    /// carries the contact into both the point motion and the strain). The force on the indenter
+    /// is −Σ m Δv/Δt.
+    fn contact(&mut self, v_new: &mut [Vec2], dt: f64) {
+        self.indenter_force = Vec2::ZERO;
+        let Some(ind) = self.indenter else { return };
+        let g = &self.grid;
+        let cutoff = g.mass.iter().cloned().fold(0.0, f64::max) * self.small_mass_fraction;
+        let mut total = Vec2::ZERO;
+        for j in 0..g.shape.ny {
+            for i in 0..g.shape.nx {
+                let n = i + g.shape.nx * j;
+                let m = g.mass[n];
+                if m <= cutoff || g.fixed[n] {
+                    continue;
+                }
+                let x = g.shape.node_position(i, j);
+                if x.y < ind.tip.y {
+                    continue;
+                }
+                if let Some((_, normal)) = ind.shape.penetration(ind.tip, x) {
+                    let approach = (v_new[n] - ind.velocity).dot(normal);
+                    if approach < 0.0 {
+                        let dv = -normal * approach;
+                        v_new[n] += dv;
+                        total -= dv * (m / dt * MVV_TO_EV);
+                    }
+                }
+            }
+        }
+        self.indenter_force = total;
     }
 
     /// Strain energy Σ_p A0_p ½ σ_p:ε_p, eV.

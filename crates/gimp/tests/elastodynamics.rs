@@ -125,3 +125,31 @@ fn free_vibration_conserves_energy_with_musl() {
     eprintln!("MUSL free vibration over 3 periods ({steps} steps): max |ΔE|/E = {worst:.2e}");
     assert!(worst < 0.02, "{worst}");
 }
+
+#[test]
+fn rigid_contact_stops_approaching_material_without_adding_energy() {
+    use nanoindent_core::Shape;
+    use nanoindent_gimp::RigidIndenter;
+    // a free block moving up into a resting cylinder whose tip is just inside the block's top
+    let h = 3.0;
+    let grid = Grid::new(Vec2::new(-15.0, -15.0), h, 40, 30, [false, false]);
+    let mut points = Points::fill_rectangle(Vec2::ZERO, Vec2::new(60.0, 30.0), h, 2, copper().density);
+    points.v.iter_mut().for_each(|v| *v = Vec2::new(0.0, 0.5));
+    let mut s = Solver::new(grid, points, copper());
+    let tip = Vec2::new(30.0, 29.0);
+    s.indenter = Some(RigidIndenter { shape: Shape::Cylinder { radius_a: 20.0 }, tip, velocity: Vec2::ZERO });
+    let e0 = s.points.kinetic_energy() + s.strain_energy();
+    let p0 = s.points.momentum();
+    let dt = 0.2 * s.stable_dt();
+    let mut pushed = 0.0;
+    for _ in 0..20 {
+        s.step(dt);
+        pushed += s.indenter_force.y * dt;
+        let e = s.points.kinetic_energy() + s.strain_energy();
+        assert!(e <= e0 * (1.0 + 1e-9), "contact must not create energy: {e} > {e0}");
+    }
+    assert!(pushed > 0.0, "the block pushes the indenter up");
+    // the momentum the block lost is the impulse the indenter received (eV/Å·ps ↔ amu·Å/ps)
+    let lost = (p0 - s.points.momentum()).y * nanoindent_core::units::MVV_TO_EV;
+    assert!((lost - pushed).abs() < 1e-9 * lost.abs().max(1.0), "impulse {pushed} vs momentum loss {lost}");
+}

@@ -1,6 +1,6 @@
 //! `nanoindent run [CONFIG] [--out DIR] [--set key=value]…` and `nanoindent check CONFIG`.
 
-use crate::config::Config;
+use crate::config::{Config, Method};
 use crate::indent::step;
 use crate::model::{MdModel, build};
 use anyhow::{Context, Result, bail};
@@ -64,6 +64,11 @@ pub fn read_config(path: Option<&Path>, sets: &[String]) -> Result<Config> {
 /// `check`: validates and prints the derived model as JSON.
 pub fn check(a: CheckArgs) -> Result<()> {
     let cfg = read_config(Some(&a.config), &a.sets)?;
+    if cfg.method == Method::Gimp {
+        let (_, described) = crate::continuum::build(&cfg)?;
+        println!("{}", serde_json::to_string_pretty(&described)?);
+        return Ok(());
+    }
     let (_, derived) = build(&cfg)?;
     println!("{}", serde_json::to_string_pretty(&derived)?);
     Ok(())
@@ -112,6 +117,84 @@ impl Log {
     }
 }
 
+/// Mean of the load over an output interval (the force-based contact acts in impulses).
+#[derive(Default)]
+struct MeanLoad {
+    sum: f64,
+    count: u64,
+}
+
+impl MeanLoad {
+    fn add(&mut self, load: f64) {
+        self.sum += load;
+        self.count += 1;
+    }
+
+    /// The mean since the last call, and a fresh start.
+    fn take(&mut self) -> f64 {
+        let m = if self.count > 0 { self.sum / self.count as f64 } else { 0.0 };
+        *self = MeanLoad::default();
+        m
+    }
+}
+
+/// Progress on a terminal (a bar) or in plain lines every tenth of the run.
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+    total: u64,
+    last: u64,
+}
+
+impl Progress {
+    fn new(total: u64, tty: bool) -> Self {
+        let bar = tty.then(|| {
+            let b = indicatif::ProgressBar::new(total);
+            b.set_style(
+                indicatif::ProgressStyle::with_template("{bar:30} {percent:>3}% {msg} ETA {eta}")
+                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            b
+        });
+        Progress { bar, total, last: 0 }
+    }
+
+    fn update(&mut self, step: u64, msg: String) {
+        let t = self.total.max(1);
+        if let Some(b) = &self.bar {
+            b.set_position(step);
+            b.set_message(msg);
+        } else if step * 10 / t > self.last * 10 / t || step == self.total {
+            eprintln!("{:>3}% {msg}", step * 100 / t);
+            self.last = step;
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+    }
+}
+
+/// Maximum load, its depth, and the first load drop (index) of the loading part of a curve.
+fn curve_summary(curve: &[(f64, f64)]) -> (f64, f64, Option<usize>) {
+    if curve.is_empty() {
+        return (0.0, 0.0, None);
+    }
+    let (mut max_load, mut depth_at_max) = (f64::MIN, 0.0);
+    for &(d, l) in curve {
+        if l > max_load {
+            max_load = l;
+            depth_at_max = d;
+        }
+    }
+    let depths: Vec<f64> = curve.iter().map(|p| p.0).collect();
+    let loads: Vec<f64> = curve.iter().map(|p| p.1).collect();
+    // the first drop belongs to the first loading stage: look only up to the deepest point
+    let deepest = depths.iter().enumerate().fold(0, |b, (k, d)| if *d > depths[b] { k } else { b });
+    (max_load, depth_at_max, first_load_drop(&depths[..=deepest], &loads[..=deepest]))
+}
+
 /// Writes one dump frame of the model.
 fn dump(model: &MdModel, w: &mut DumpWriter) -> Result<()> {
     let a = &model.sys.atoms;
@@ -143,6 +226,9 @@ fn dump(model: &MdModel, w: &mut DumpWriter) -> Result<()> {
 /// `run`.
 pub fn run(a: RunArgs) -> Result<()> {
     let cfg = read_config(a.config.as_deref(), &a.sets)?;
+    if cfg.method == Method::Gimp {
+        return run_continuum(cfg, a.out.as_deref());
+    }
     let (mut model, derived) = build(&cfg)?;
     let dir = output_dir(a.out.as_deref(), &cfg.output.dir)?;
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
@@ -186,30 +272,18 @@ pub fn run(a: RunArgs) -> Result<()> {
     model.sys.compute_forces();
     dump(&model, &mut dumps)?;
     let mut force_contact = ForceContact::new(model.sys.atoms.len());
-    let bar = if tty {
-        let b = indicatif::ProgressBar::new(total_steps);
-        b.set_style(
-            indicatif::ProgressStyle::with_template("{bar:30} {percent:>3}% {msg} ETA {eta}")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        Some(b)
-    } else {
-        None
-    };
+    let mut progress = Progress::new(total_steps, tty);
     let mut curve: Vec<(f64, f64)> = Vec::new();
     let t_loop = Instant::now();
-    let mut last_print = 0u64;
     let mut stage = model.motion.stage_index();
-    // mean load over each output interval (the force-based contact acts in impulses)
-    let (mut load_sum, mut load_count) = (0.0, 0u64);
+    let mut mean = MeanLoad::default();
     while model.sys.step < total_steps {
         let s = model.sys.step + 1;
         let dump_now = (dump_every > 0 && s % dump_every == 0) || s == total_steps;
         model.sys.options.per_atom_energy = dump_now;
         let (depth, load) = step(&mut model, &mut force_contact)?;
         let time = s as f64 * dt;
-        load_sum += load.y;
-        load_count += 1;
+        mean.add(load.y);
         if model.motion.stage_index() != stage {
             stage = model.motion.stage_index();
             log.line(&format!("t = {time:.3} ps: stage {stage} begins at depth {depth:.4} Å"))?;
@@ -217,8 +291,7 @@ pub fn run(a: RunArgs) -> Result<()> {
         if s % every == 0 || s == total_steps {
             let load_nn = load.y * EV_PER_A_TO_NN;
             let per_length = load.y * EV_PER_A2_TO_N_PER_M / model.thickness_a;
-            let mean_nn = load_sum / load_count as f64 * EV_PER_A_TO_NN;
-            (load_sum, load_count) = (0.0, 0);
+            let mean_nn = mean.take() * EV_PER_A_TO_NN;
             load_csv.row(&[s as f64, time, depth, load_nn, per_length, load.x * EV_PER_A_TO_NN, mean_nn])?;
             let ke = kinetic_energy(&model.sys.atoms);
             let pe = model.sys.potential_energy;
@@ -226,35 +299,15 @@ pub fn run(a: RunArgs) -> Result<()> {
             load_csv.flush()?;
             thermo.flush()?;
             curve.push((depth, mean_nn));
-            let msg = format!("t {time:.2} ps  depth {depth:.2} Å  load {load_nn:.2} nN");
-            if let Some(b) = &bar {
-                b.set_position(s);
-                b.set_message(msg);
-            } else if s * 10 / total_steps.max(1) > last_print * 10 / total_steps.max(1) || s == total_steps {
-                eprintln!("{:>3}% {msg}", s * 100 / total_steps.max(1));
-                last_print = s;
-            }
+            progress.update(s, format!("t {time:.2} ps  depth {depth:.2} Å  load {mean_nn:.2} nN"));
         }
         if dump_now {
             dump(&model, &mut dumps)?;
         }
     }
-    if let Some(b) = &bar {
-        b.finish_and_clear();
-    }
+    progress.finish();
     let loop_s = t_loop.elapsed().as_secs_f64();
-    let loads: Vec<f64> = curve.iter().map(|p| p.1).collect();
-    let depths: Vec<f64> = curve.iter().map(|p| p.0).collect();
-    // the first drop belongs to the first loading stage: look only up to the deepest point
-    let deepest = depths.iter().enumerate().fold(0, |b, (k, d)| if *d > depths[b] { k } else { b });
-    let (mut max_load, mut depth_at_max) = (f64::MIN, 0.0);
-    for &(d, l) in &curve {
-        if l > max_load {
-            max_load = l;
-            depth_at_max = d;
-        }
-    }
-    let drop_index = if curve.is_empty() { None } else { first_load_drop(&depths[..=deepest], &loads[..=deepest]) };
+    let (max_load, depth_at_max, drop_index) = curve_summary(&curve);
     let drop = drop_index.map(|k| serde_json::json!({"depth_A": curve[k].0, "load_nN": curve[k].1}));
     let atom_steps = model.sys.atoms.len() as f64 * total_steps as f64 / loop_s;
     let summary = serde_json::json!({
@@ -292,6 +345,100 @@ pub fn run(a: RunArgs) -> Result<()> {
     if tty {
         eprintln!("done: max load {max_load:.2} nN at {depth_at_max:.2} Å; {drop_text}; results in {}", dir.display());
     }
+    println!("{}", dir.display());
+    Ok(())
+}
+
+/// `run` of a continuum-only model (`method = "gimp"`).
+fn run_continuum(cfg: Config, out: Option<&Path>) -> Result<()> {
+    let (mut model, described) = crate::continuum::build(&cfg)?;
+    let dir = output_dir(out, &cfg.output.dir)?;
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    nanoindent_io::write_atomic(&dir.join("config.toml"), cfg.to_toml().as_bytes())?;
+    let tty = std::io::stderr().is_terminal();
+    let mut log = Log { file: std::fs::File::create(dir.join("log.txt"))?, echo: !tty };
+    let wall = Instant::now();
+    let steps = described["steps"].as_u64().unwrap_or(0);
+    log.line(&format!(
+        "nanoindent {} (continuum): {} material points, {} nodes, cell {:.3} Å, {steps} steps of {:.1} fs, output in {}",
+        env!("CARGO_PKG_VERSION"),
+        described["points"],
+        described["nodes"],
+        described["cell_size_A"].as_f64().unwrap_or(0.0),
+        model.dt_ps * 1e3,
+        dir.display()
+    ))?;
+    let dt = model.dt_ps;
+    let every = ((cfg.output.every_ps / dt).round() as u64).max(1);
+    let dump_every = (cfg.output.dump_every_ps / dt).round() as u64;
+    let mut load_csv = CsvWriter::create(
+        &dir.join("load_depth.csv"),
+        &["step", "time_ps", "depth_A", "load_nN", "load_N_per_m", "load_x_nN", "load_mean_nN"],
+    )?;
+    let mut thermo =
+        CsvWriter::create(&dir.join("thermo.csv"), &["step", "time_ps", "kinetic_eV", "strain_eV", "total_eV"])?;
+    let mut frames: Vec<(f64, String)> = Vec::new();
+    let write_frame =
+        |model: &crate::continuum::ContinuumModel, step: u64, frames: &mut Vec<(f64, String)>| -> Result<()> {
+            let name = format!("points_{step:06}.vtu");
+            model.write_points(&dir.join(&name))?;
+            frames.push((step as f64 * dt, name));
+            nanoindent_io::write_atomic(&dir.join("points.pvd"), nanoindent_io::vtk::pvd_text(frames).as_bytes())?;
+            Ok(())
+        };
+    write_frame(&model, 0, &mut frames)?;
+    let mut progress = Progress::new(steps, tty);
+    let mut mean = MeanLoad::default();
+    let mut curve: Vec<(f64, f64)> = Vec::new();
+    let t_loop = Instant::now();
+    for s in 1..=steps {
+        let (depth, load) = model.step();
+        mean.add(load.y);
+        let time = s as f64 * dt;
+        if s % every == 0 || s == steps {
+            let load_nn = load.y * EV_PER_A_TO_NN;
+            let mean_nn = mean.take() * EV_PER_A_TO_NN;
+            let per_length = load.y * EV_PER_A2_TO_N_PER_M / model.thickness_a;
+            load_csv.row(&[s as f64, time, depth, load_nn, per_length, load.x * EV_PER_A_TO_NN, mean_nn])?;
+            let (ke, se) = (model.solver.points.kinetic_energy(), model.solver.strain_energy());
+            thermo.row(&[s as f64, time, ke, se, ke + se])?;
+            load_csv.flush()?;
+            thermo.flush()?;
+            curve.push((depth, mean_nn));
+            progress.update(s, format!("t {time:.2} ps  depth {depth:.2} Å  load {mean_nn:.2} nN"));
+        }
+        if (dump_every > 0 && s % dump_every == 0) || s == steps {
+            write_frame(&model, s, &mut frames)?;
+        }
+    }
+    progress.finish();
+    let (max_load, depth_at_max, drop) = curve_summary(&curve);
+    let loop_s = t_loop.elapsed().as_secs_f64();
+    let summary = serde_json::json!({
+        "method": "gimp",
+        "points": model.solver.points.len(),
+        "steps": steps,
+        "timestep_fs": dt * 1e3,
+        "max_load_nN": max_load,
+        "depth_at_max_load_A": depth_at_max,
+        "first_load_drop": drop.map(|k| serde_json::json!({"depth_A": curve[k].0, "load_nN": curve[k].1})),
+        "final_depth_A": model.motion.depth_a,
+        "point_updates_per_s": model.solver.points.len() as f64 * steps as f64 / loop_s,
+        "wall_time_s": wall.elapsed().as_secs_f64(),
+        "threads": rayon::current_num_threads(),
+    });
+    nanoindent_io::write_atomic(&dir.join("summary.json"), serde_json::to_string_pretty(&summary)?.as_bytes())?;
+    nanoindent_io::plot::line_plot(
+        &dir.join("load_depth"),
+        "GIMP continuum indentation",
+        "depth (Å)",
+        "load (nN per layer)",
+        &[nanoindent_io::plot::Series { label: "load (mean over each output interval)", points: &curve }],
+    )?;
+    log.line(&format!(
+        "done: max load {max_load:.2} nN at {depth_at_max:.2} Å; wall {:.1} s",
+        wall.elapsed().as_secs_f64()
+    ))?;
     println!("{}", dir.display());
     Ok(())
 }
