@@ -98,6 +98,11 @@ fn a_run_leaves_its_files_and_never_overwrites() {
     }
     let csv = std::fs::read_to_string(out.join("load_depth.csv")).unwrap();
     assert!(csv.starts_with("step,time_ps,depth_A,load_nN,load_N_per_m"));
+    for file in ["load_depth.csv", "thermo.csv"] {
+        let text = std::fs::read_to_string(out.join(file)).unwrap();
+        let n = text.lines().next().unwrap().split(',').count();
+        assert!(text.lines().all(|l| l.split(',').count() == n), "{file}: rows and header differ in length");
+    }
     let thermo = std::fs::read_to_string(out.join("thermo.csv")).unwrap();
     assert!(thermo.starts_with("step,time_ps,temperature_K,potential_eV,kinetic_eV"));
     let png = std::fs::read(out.join("load_depth.png")).unwrap();

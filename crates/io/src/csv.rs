@@ -19,9 +19,10 @@ impl CsvWriter {
         Ok(CsvWriter { out, columns: columns.len() })
     }
 
-    /// Appends one row of numbers (full precision, shortest round-trip form).
+    /// Appends one row of numbers (full precision, shortest round-trip form); the row must have
+    /// one value per column.
     pub fn row(&mut self, values: &[f64]) -> std::io::Result<()> {
-        debug_assert_eq!(values.len(), self.columns);
+        assert_eq!(values.len(), self.columns, "a CSV row must have one value per column");
         let mut first = true;
         for v in values {
             if !first {

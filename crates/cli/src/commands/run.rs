@@ -261,7 +261,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     let total_steps = derived.steps;
     let mut load_csv = CsvWriter::create(
         &dir.join("load_depth.csv"),
-        &["step", "time_ps", "depth_A", "load_nN", "load_N_per_m", "load_x_nN"],
+        &["step", "time_ps", "depth_A", "load_nN", "load_N_per_m", "load_x_nN", "load_mean_nN"],
     )?;
     let mut thermo = CsvWriter::create(
         &dir.join("thermo.csv"),
