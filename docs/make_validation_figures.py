@@ -1,6 +1,6 @@
 """Draws the figures of docs/validation.md from run folders (matplotlib).
 
-Usage: python3 make_validation_figures.py LAMMPS_TXT OURS_K10 FORCE K100 K1000
+Usage: python3 make_validation_figures.py LAMMPS_TXT OURS_K10 FORCE K100 K1000 [MD_QS GIMP_QS]
 (each run folder made by `nanoindent run tests/data/lammps/indent/nanoindent.toml`, with the
 contact settings named in validation.md).
 """
@@ -58,3 +58,16 @@ ax.legend()
 ax.set_title("contact laws before the first load drop (same model)")
 fig.tight_layout()
 fig.savefig("img/contact_laws.png", dpi=120)
+
+# Continuum against MD, quasi-static (optional arguments 6 and 7: MD and GIMP run folders)
+if len(sys.argv) > 7:
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for folder, label, style in [(sys.argv[6], "MD (96,915 atoms)", "k-"), (sys.argv[7], "GIMP continuum (84,728 points, h = 2 r0)", "C3-")]:
+        d, l = ours(folder, "load_mean_nN")
+        ax.plot(d, l, style, lw=1.4, label=label)
+    ax.set_xlabel("depth (Å)")
+    ax.set_ylabel("load (nN per layer)")
+    ax.legend()
+    ax.set_title("86.8 nm × 57.8 nm workpiece, cylinder R = 7.2 nm, 7.2 m/s, ZJW04")
+    fig.tight_layout()
+    fig.savefig("img/gimp_vs_md.png", dpi=120)
