@@ -1,3 +1,7 @@
+//! Per-pass timing of the EAM force evaluation (density, embedding, force) on the 40,000-atom
+//! Cu_u3 crystal of `bench md`. Run from the repository root:
+//! `RAYON_NUM_THREADS=1 cargo run --release -p nanoindent-md --example prof`.
+
 use nanoindent_core::Vec2;
 use nanoindent_md::*;
 use std::time::Instant;
