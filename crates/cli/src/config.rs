@@ -483,10 +483,16 @@ impl Config {
         positive("material.layer_thickness_A", self.material.layer_thickness_a)?;
         let fixed = w.fixed_bottom_nm.unwrap_or(0.2 * r_cut_a);
         if !(fixed.is_finite() && fixed >= 0.0 && fixed < w.height_nm) {
-            bail!(
-                "workpiece.fixed_bottom_nm = {fixed}: must be at least 0 and below workpiece.height_nm = {}",
-                w.height_nm
-            );
+            match w.fixed_bottom_nm {
+                Some(_) => bail!(
+                    "workpiece.fixed_bottom_nm = {fixed}: must be at least 0 and below workpiece.height_nm = {}",
+                    w.height_nm
+                ),
+                None => bail!(
+                    "workpiece.height_nm = {}: must exceed the fixed bottom layer (workpiece.fixed_bottom_nm, by default two cutoffs = {fixed:.3} nm)",
+                    w.height_nm
+                ),
+            }
         }
         let md = &self.md;
         positive("md.timestep_fs", md.timestep_fs)?;

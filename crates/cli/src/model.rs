@@ -127,7 +127,8 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
     let periodic = [w.sides == Sides::Periodic, false];
     let bx = SimBox::new(Vec2::new(0.0, 0.0), Vec2::new(lx, top), periodic);
     let dt_ps = cfg.md.timestep_fs * 1e-3;
-    let sys = MdSystem::new(atoms, bx, eam, cfg.md.skin_a, dt_ps)?;
+    let sys = MdSystem::new(atoms, bx, eam, cfg.md.skin_a, dt_ps)
+        .with_context(|| format!("workpiece.width_nm = {}: too narrow for periodic sides", w.width_nm))?;
     let ind = &cfg.indenter;
     let shape = match ind.shape {
         ShapeKind::Cylinder => Shape::Cylinder { radius_a: ind.radius_nm.unwrap_or(0.0) * NM_TO_A },
