@@ -327,6 +327,10 @@ pub struct Temperature {
     /// Rescale: fraction of the deviation removed.
     #[serde(default = "default_fraction")]
     pub rescale_fraction: f64,
+    /// Equilibration before indentation, ps: MD at `initial_K` with velocity rescaling every 10
+    /// steps and the indenter held clear of the surface (0: none).
+    #[serde(default)]
+    pub equilibrate_ps: f64,
 }
 
 fn default_seed() -> u64 {
@@ -356,6 +360,7 @@ impl Default for Temperature {
             rescale_every_steps: default_every(),
             rescale_window_k: 0.0,
             rescale_fraction: default_fraction(),
+            equilibrate_ps: 0.0,
         }
     }
 }
@@ -608,6 +613,9 @@ impl Config {
             && !(tt.is_finite() && tt >= 0.0)
         {
             bail!("temperature.target_K = {tt}: must be 0 or more");
+        }
+        if !(t.equilibrate_ps.is_finite() && t.equilibrate_ps >= 0.0) {
+            bail!("temperature.equilibrate_ps = {}: must be 0 or more", t.equilibrate_ps);
         }
         if t.thermostat == ThermostatKind::Langevin {
             positive("temperature.damping_ps", t.damping_ps)?;

@@ -189,8 +189,19 @@ impl MdModel {
         let rep = fire(&mut self.sys, cfg.relax.force_tolerance_ev_per_a, cfg.relax.max_iterations)?;
         self.relax = Some(rep);
         self.surface_y = self.sys.atoms.x.iter().map(|p| p.y).fold(f64::MIN, f64::max);
-        create_velocities(&mut self.sys.atoms, cfg.temperature.initial_k, cfg.temperature.seed);
+        let t = &cfg.temperature;
+        create_velocities(&mut self.sys.atoms, t.initial_k, t.seed);
         self.sys.compute_forces();
+        if t.equilibrate_ps > 0.0 && t.initial_k > 0.0 {
+            // thermalise without the indenter: rescale to the initial temperature every 10 steps
+            let hold = Thermostat::Rescale { target_k: t.initial_k, every: 10, window_k: 0.0, fraction: 1.0 };
+            let steps = (t.equilibrate_ps / self.sys.dt_ps).round() as u64;
+            for _ in 0..steps {
+                self.sys.step()?;
+                hold.end_of_step(&mut self.sys.atoms, self.sys.step);
+            }
+            self.sys.step = 0;
+        }
         Ok(())
     }
 

@@ -148,3 +148,31 @@ fn a_continuum_run_writes_paraview_files_and_an_elastic_curve() {
     assert!(max > 1.0 && max < 50.0, "max load {max}");
     std::fs::remove_dir_all(&out).ok();
 }
+
+#[test]
+fn equilibration_starts_the_indentation_at_the_initial_temperature() {
+    let out = tmp("equil");
+    let sets = [
+        "workpiece.width_nm=10",
+        "workpiece.height_nm=6",
+        "indenter.radius_nm=2",
+        "indenter.stages=[]",
+        "run.duration_ps=0.2",
+        "temperature.initial_K=300",
+        "temperature.equilibrate_ps=2.0",
+        "output.every_ps=0.02",
+    ];
+    let mut cmd = bin();
+    cmd.arg("run").arg("--out").arg(&out);
+    for s in sets {
+        cmd.args(["--set", s]);
+    }
+    let o = cmd.output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let thermo = std::fs::read_to_string(out.join("thermo.csv")).unwrap();
+    let temps: Vec<f64> = thermo.lines().skip(1).map(|l| l.split(',').nth(2).unwrap().parse().unwrap()).collect();
+    let mean = temps.iter().sum::<f64>() / temps.len() as f64;
+    // without equilibration the lattice would absorb half the kinetic energy (about 150 K)
+    assert!((mean - 300.0).abs() < 40.0, "mean temperature {mean} K");
+    std::fs::remove_dir_all(&out).ok();
+}
