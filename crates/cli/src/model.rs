@@ -201,6 +201,9 @@ impl MdModel {
                 hold.end_of_step(&mut self.sys.atoms, self.sys.step);
             }
             self.sys.step = 0;
+            // the force-based contact would fling out in one step any atom found inside the
+            // indenter: start the tip just clear of the highest atom of the thermalised surface
+            self.surface_y = self.sys.atoms.x.iter().map(|p| p.y).fold(self.surface_y, f64::max);
         }
         Ok(())
     }
