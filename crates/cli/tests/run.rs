@@ -17,6 +17,17 @@ fn tmp(tag: &str) -> PathBuf {
     p
 }
 
+/// Runs the default scenario into `out` with the overrides `sets`; panics if it fails.
+fn run_default(out: &Path, sets: &[&str]) {
+    let mut cmd = bin();
+    cmd.arg("run").arg("--out").arg(out);
+    for s in sets {
+        cmd.args(["--set", s]);
+    }
+    let o = cmd.output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
 fn toml_files(dir: &Path) -> Vec<PathBuf> {
     let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
         .unwrap()
@@ -77,13 +88,7 @@ fn a_run_leaves_its_files_and_never_overwrites() {
         "indenter.stages=[{velocity_m_per_s=72.0, to_depth_nm=0.4}, {velocity_m_per_s=-72.0, to_depth_nm=0.0}]",
         "output.dump_every_ps=1.0",
     ];
-    let mut cmd = bin();
-    cmd.arg("run").arg("--out").arg(&out);
-    for s in small {
-        cmd.args(["--set", s]);
-    }
-    let o = cmd.output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    run_default(&out, &small);
     for f in [
         "load_depth.csv",
         "thermo.csv",
@@ -162,13 +167,7 @@ fn equilibration_starts_the_indentation_at_the_initial_temperature() {
         "temperature.equilibrate_ps=2.0",
         "output.every_ps=0.02",
     ];
-    let mut cmd = bin();
-    cmd.arg("run").arg("--out").arg(&out);
-    for s in sets {
-        cmd.args(["--set", s]);
-    }
-    let o = cmd.output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    run_default(&out, &sets);
     let thermo = std::fs::read_to_string(out.join("thermo.csv")).unwrap();
     let temps: Vec<f64> = thermo.lines().skip(1).map(|l| l.split(',').nth(2).unwrap().parse().unwrap()).collect();
     let mean = temps.iter().sum::<f64>() / temps.len() as f64;
