@@ -8,6 +8,7 @@ pub mod analysis;
 pub mod geometry;
 pub mod indenter;
 pub mod lattice;
+pub mod parallel;
 pub mod rng;
 pub mod stages;
 pub mod units;

@@ -13,6 +13,7 @@ use crate::grid::{Grid, GridShape};
 use crate::material::LinearElastic;
 use crate::points::Points;
 use crate::weights::stencil;
+use nanoindent_core::parallel::SharedMut;
 use nanoindent_core::units::{FORCE_OVER_MASS_TO_A_PER_PS2, MVV_TO_EV};
 use nanoindent_core::{Mat2, Shape, Sym2, Vec2};
 use rayon::prelude::*;
@@ -36,6 +37,20 @@ struct Stencil {
     wy: [(f64, f64); 3],
 }
 
+/// Node rows per stripe. A point touches the three node rows from its stencil's first row, so a
+/// stripe's points write at most two rows into the next stripe: stripes two apart never share a
+/// node, and the even stripes can be mapped in parallel, then the odd ones, with the same sums
+/// (same order) for any number of threads.
+const STRIPE_ROWS: i64 = 4;
+
+/// Points bucketed by stripe (CSR), each stripe in increasing point index.
+#[derive(Clone, Debug, Default)]
+struct Stripes {
+    offsets: Vec<usize>,
+    points: Vec<u32>,
+    phases: [Vec<usize>; 2],
+}
+
 /// A GIMP model: grid, points, material and scheme.
 #[derive(Clone, Debug)]
 pub struct Solver {
@@ -50,6 +65,8 @@ pub struct Solver {
     /// Nodes with less than this fraction of the largest nodal mass are treated as empty.
     pub small_mass_fraction: f64,
     stencils: Vec<Stencil>,
+    /// Points bucketed by stripes of node rows, for the deterministic parallel maps.
+    stripes: Stripes,
     /// A rigid indenter acting on the grid, if any.
     pub indenter: Option<RigidIndenter>,
     /// Force on the indenter in the last step, eV/Å.
@@ -80,6 +97,7 @@ impl Solver {
             scheme: Scheme::Musl,
             small_mass_fraction: 1e-10,
             stencils: Vec::new(),
+            stripes: Stripes::default(),
             indenter: None,
             indenter_force: Vec2::ZERO,
             v_new: Vec::new(),
@@ -105,6 +123,65 @@ impl Solver {
                 *s = Stencil { first: [fx, fy], wx, wy };
             },
         );
+        self.bucket_stripes();
+    }
+
+    /// Buckets the points by stripe of their stencil's first node row.
+    fn bucket_stripes(&mut self) {
+        let shape = self.grid.shape;
+        let ny = shape.ny as i64;
+        let mut n = ((ny + STRIPE_ROWS - 1) / STRIPE_ROWS).max(1) as usize;
+        if shape.periodic[1] && n % 2 == 1 {
+            // an even number of stripes, so that the last and the first (neighbours across the
+            // period) are of different colours; the last stripe is then wider
+            n = if n > 1 { n - 1 } else { 1 };
+        }
+        let stripe_of = |first_row: i64| -> usize {
+            let row = if shape.periodic[1] { first_row.rem_euclid(ny) } else { first_row.clamp(0, ny - 1) };
+            ((row / STRIPE_ROWS) as usize).min(n - 1)
+        };
+        let st = &mut self.stripes;
+        st.offsets.clear();
+        st.offsets.resize(n + 1, 0);
+        for s in &self.stencils {
+            st.offsets[stripe_of(s.first[1]) + 1] += 1;
+        }
+        for k in 0..n {
+            st.offsets[k + 1] += st.offsets[k];
+        }
+        let mut fill = st.offsets.clone();
+        st.points.resize(self.stencils.len(), 0);
+        for (p, s) in self.stencils.iter().enumerate() {
+            let k = stripe_of(s.first[1]);
+            st.points[fill[k]] = p as u32;
+            fill[k] += 1;
+        }
+        // with one or two stripes in a periodic direction everything runs in one phase, serially
+        if shape.periodic[1] && n < 4 {
+            st.phases = [vec![], vec![]];
+            st.phases[0].push(usize::MAX);
+        } else {
+            st.phases = [(0..n).filter(|k| k % 2 == 0).collect(), (0..n).filter(|k| k % 2 == 1).collect()];
+        }
+    }
+
+    /// Calls `work(p)` for every point: the stripes of one colour in parallel, then the other.
+    /// Within `work`, a point may write to the nodes of its stencil.
+    fn for_points_striped(stripes: &Stripes, work: impl Fn(usize) + Sync) {
+        use rayon::prelude::*;
+        if stripes.phases[0].first() == Some(&usize::MAX) {
+            for &p in &stripes.points {
+                work(p as usize);
+            }
+            return;
+        }
+        for phase in &stripes.phases {
+            phase.par_iter().for_each(|&k| {
+                for &p in &stripes.points[stripes.offsets[k]..stripes.offsets[k + 1]] {
+                    work(p as usize);
+                }
+            });
+        }
     }
 
     /// Calls `f(node, S, ∇S)` for the nodes of point `p`.
@@ -127,15 +204,19 @@ impl Solver {
     fn map_momentum(&mut self) {
         self.grid.reset();
         let (grid, pts) = (&mut self.grid, &self.points);
-        for (p, s) in self.stencils.iter().enumerate() {
+        let g = grid.shape;
+        let (mass, mom, stencils) =
+            (SharedMut::new(&mut grid.mass), SharedMut::new(&mut grid.momentum), &self.stencils);
+        Self::for_points_striped(&self.stripes, |p| {
             let (m, v) = (pts.mass[p], pts.v[p]);
-            let (mass, mom) = (&mut grid.mass, &mut grid.momentum);
-            let g = grid.shape;
-            Self::for_nodes(&g, s, |n, w, _| {
-                mass[n] += w * m;
-                mom[n] += v * (w * m);
+            Self::for_nodes(&g, &stencils[p], |n, w, _| {
+                // SAFETY: stripes of one colour touch disjoint node rows (see STRIPE_ROWS).
+                unsafe {
+                    *mass.get(n) += w * m;
+                    *mom.get(n) += v * (w * m);
+                }
             });
-        }
+        });
         let cutoff = grid.mass.iter().cloned().fold(0.0, f64::max) * self.small_mass_fraction;
         for ((v, (&m, p)), &fixed) in
             grid.velocity.iter_mut().zip(grid.mass.iter().zip(&grid.momentum)).zip(&grid.fixed)
@@ -148,13 +229,14 @@ impl Solver {
     fn map_forces(&mut self) {
         let (grid, pts) = (&mut self.grid, &self.points);
         let g = grid.shape;
-        let force = &mut grid.force;
-        for (p, s) in self.stencils.iter().enumerate() {
+        let (force, stencils) = (SharedMut::new(&mut grid.force), &self.stencils);
+        Self::for_points_striped(&self.stripes, |p| {
             let (a, sig) = (pts.area[p], pts.stress[p]);
-            Self::for_nodes(&g, s, |n, _, grad| {
-                force[n] -= sig.dot(grad) * a;
+            Self::for_nodes(&g, &stencils[p], |n, _, grad| {
+                // SAFETY: stripes of one colour touch disjoint node rows (see STRIPE_ROWS).
+                unsafe { *force.get(n) -= sig.dot(grad) * a };
             });
-        }
+        });
     }
 
     /// Stress, deformation gradient and area from the nodal velocities `grid.velocity`.
@@ -238,11 +320,12 @@ impl Solver {
                 let (grid, pts) = (&mut self.grid, &self.points);
                 grid.momentum.iter_mut().for_each(|p| *p = Vec2::ZERO);
                 let g = grid.shape;
-                let mom = &mut grid.momentum;
-                for (p, s) in self.stencils.iter().enumerate() {
+                let (mom, stencils) = (SharedMut::new(&mut grid.momentum), &self.stencils);
+                Self::for_points_striped(&self.stripes, |p| {
                     let (m, v) = (pts.mass[p], pts.v[p]);
-                    Self::for_nodes(&g, s, |n, w, _| mom[n] += v * (w * m));
-                }
+                    // SAFETY: stripes of one colour touch disjoint node rows (see STRIPE_ROWS).
+                    Self::for_nodes(&g, &stencils[p], |n, w, _| unsafe { *mom.get(n) += v * (w * m) });
+                });
                 for ((v, (&m, p)), &fixed) in
                     grid.velocity.iter_mut().zip(grid.mass.iter().zip(&grid.momentum)).zip(&grid.fixed)
                 {

@@ -153,3 +153,23 @@ fn rigid_contact_stops_approaching_material_without_adding_energy() {
     let lost = (p0 - s.points.momentum()).y * nanoindent_core::units::MVV_TO_EV;
     assert!((lost - pushed).abs() < 1e-9 * lost.abs().max(1.0), "impulse {pushed} vs momentum loss {lost}");
 }
+
+#[test]
+fn one_and_two_threads_give_the_same_bits() {
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap().install(|| {
+            let mut s = periodic_box(24, 40, 2.5);
+            let k = std::f64::consts::TAU / 60.0;
+            for (v, x) in s.points.v.iter_mut().zip(&s.points.x) {
+                *v = Vec2::new((k * x.y).sin(), (k * x.x).cos()) * 0.05;
+            }
+            let dt = 0.2 * s.stable_dt();
+            for _ in 0..40 {
+                s.step(dt);
+            }
+            (s.points.x.clone(), s.points.v.clone(), s.points.stress.iter().map(|t| t.xy).collect::<Vec<f64>>())
+        })
+    };
+    let (a, b) = (run(1), run(2));
+    assert!(a.0 == b.0 && a.1 == b.1 && a.2 == b.2, "points differ between 1 and 2 threads");
+}
