@@ -23,6 +23,9 @@ pub struct Points {
     pub def_grad: Vec<Mat2>,
     /// Half-width of each point's domain (uGIMP keeps it fixed), Å.
     pub half_width: Vec<f64>,
+    /// Prescribed external force on each point, eV/Å (e.g. a surface traction times the point's
+    /// share of the surface; the superposition method's boundary data enter here).
+    pub external_force: Vec<Vec2>,
 }
 
 impl Points {
@@ -52,6 +55,7 @@ impl Points {
         self.strain.push(Sym2::ZERO);
         self.def_grad.push(Mat2::IDENTITY);
         self.half_width.push(half_width);
+        self.external_force.push(Vec2::ZERO);
     }
 
     /// Number of points.

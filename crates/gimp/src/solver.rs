@@ -225,16 +225,17 @@ impl Solver {
         }
     }
 
-    /// Internal forces f_i = −Σ_p A_p σ_p·∇S_ip.
+    /// Nodal forces: internal f_i = −Σ_p A_p σ_p·∇S_ip plus the prescribed external point forces
+    /// Σ_p S_ip F_p.
     fn map_forces(&mut self) {
         let (grid, pts) = (&mut self.grid, &self.points);
         let g = grid.shape;
         let (force, stencils) = (SharedMut::new(&mut grid.force), &self.stencils);
         Self::for_points_striped(&self.stripes, |p| {
-            let (a, sig) = (pts.area[p], pts.stress[p]);
-            Self::for_nodes(&g, &stencils[p], |n, _, grad| {
+            let (a, sig, ext) = (pts.area[p], pts.stress[p], pts.external_force[p]);
+            Self::for_nodes(&g, &stencils[p], |n, w, grad| {
                 // SAFETY: stripes of one colour touch disjoint node rows (see STRIPE_ROWS).
-                unsafe { *force.get(n) -= sig.dot(grad) * a };
+                unsafe { *force.get(n) += ext * w - sig.dot(grad) * a };
             });
         });
     }

@@ -173,3 +173,30 @@ fn one_and_two_threads_give_the_same_bits() {
     let (a, b) = (run(1), run(2));
     assert!(a.0 == b.0 && a.1 == b.1 && a.2 == b.2, "points differ between 1 and 2 threads");
 }
+
+#[test]
+fn prescribed_point_forces_deliver_their_impulse() {
+    // a free block (no fixed nodes, no periodic images) pushed by forces on its top points
+    let h = 3.0;
+    let grid = Grid::new(Vec2::new(-9.0, -9.0), h, 20, 16, [false, false]);
+    let points = Points::fill_rectangle(Vec2::ZERO, Vec2::new(30.0, 24.0), h, 2, copper().density);
+    let mut s = Solver::new(grid, points, copper());
+    let top = s.points.x.iter().map(|x| x.y).fold(f64::MIN, f64::max);
+    let mut total = Vec2::ZERO;
+    for (f, x) in s.points.external_force.iter_mut().zip(&s.points.x) {
+        if x.y > top - 1e-9 {
+            *f = Vec2::new(0.02, -0.05); // eV/Å per point
+            total += *f;
+        }
+    }
+    let dt = 0.2 * s.stable_dt();
+    let steps = 50;
+    for _ in 0..steps {
+        s.step(dt);
+    }
+    // momentum (amu·Å/ps) = impulse (eV/Å · ps) / mvv2e
+    let expect = total * (steps as f64 * dt) / nanoindent_core::units::MVV_TO_EV;
+    let got = s.points.momentum();
+    // (nodes below the small-mass cutoff drop a few parts in 1e9 of it)
+    assert!((got - expect).length() < 1e-7 * expect.length(), "{got} vs {expect}");
+}
