@@ -49,6 +49,8 @@ struct Stripes {
     offsets: Vec<usize>,
     points: Vec<u32>,
     phases: [Vec<usize>; 2],
+    /// Fill positions while bucketing (scratch).
+    fill: Vec<usize>,
 }
 
 /// A GIMP model: grid, points, material and scheme.
@@ -71,6 +73,8 @@ pub struct Solver {
     pub indenter: Option<RigidIndenter>,
     /// Force on the indenter in the last step, eV/Å.
     pub indenter_force: Vec2,
+    /// Nodal mass below which a node counts as empty in the current step, amu.
+    mass_cutoff: f64,
     /// Updated nodal velocities of the step (scratch).
     v_new: Vec<Vec2>,
 }
@@ -100,6 +104,7 @@ impl Solver {
             stripes: Stripes::default(),
             indenter: None,
             indenter_force: Vec2::ZERO,
+            mass_cutoff: 0.0,
             v_new: Vec::new(),
         }
     }
@@ -141,6 +146,8 @@ impl Solver {
             ((row / STRIPE_ROWS) as usize).min(n - 1)
         };
         let st = &mut self.stripes;
+        // the colouring depends on the grid alone: set it up once
+        let new_colouring = st.offsets.len() != n + 1;
         st.offsets.clear();
         st.offsets.resize(n + 1, 0);
         for s in &self.stencils {
@@ -149,12 +156,15 @@ impl Solver {
         for k in 0..n {
             st.offsets[k + 1] += st.offsets[k];
         }
-        let mut fill = st.offsets.clone();
+        st.fill.clone_from(&st.offsets);
         st.points.resize(self.stencils.len(), 0);
         for (p, s) in self.stencils.iter().enumerate() {
             let k = stripe_of(s.first[1]);
-            st.points[fill[k]] = p as u32;
-            fill[k] += 1;
+            st.points[st.fill[k]] = p as u32;
+            st.fill[k] += 1;
+        }
+        if !new_colouring {
+            return;
         }
         // with one or two stripes in a periodic direction everything runs in one phase, serially
         if shape.periodic[1] && n < 4 {
@@ -217,7 +227,13 @@ impl Solver {
                 }
             });
         });
-        let cutoff = grid.mass.iter().cloned().fold(0.0, f64::max) * self.small_mass_fraction;
+        self.mass_cutoff = grid.mass.iter().cloned().fold(0.0, f64::max) * self.small_mass_fraction;
+        self.nodal_velocities();
+    }
+
+    /// Nodal velocities from nodal momenta; empty and fixed nodes at rest.
+    fn nodal_velocities(&mut self) {
+        let (grid, cutoff) = (&mut self.grid, self.mass_cutoff);
         for ((v, (&m, p)), &fixed) in
             grid.velocity.iter_mut().zip(grid.mass.iter().zip(&grid.momentum)).zip(&grid.fixed)
         {
@@ -279,7 +295,7 @@ impl Solver {
         self.map_forces();
         // momentum update; nodal accelerations (v_new − v_old)/Δt
         let accel = FORCE_OVER_MASS_TO_A_PER_PS2;
-        let cutoff = self.grid.mass.iter().cloned().fold(0.0, f64::max) * self.small_mass_fraction;
+        let cutoff = self.mass_cutoff;
         let n_nodes = self.grid.mass.len();
         let mut v_new = std::mem::take(&mut self.v_new);
         v_new.clear();
@@ -327,11 +343,7 @@ impl Solver {
                     // SAFETY: stripes of one colour touch disjoint node rows (see STRIPE_ROWS).
                     Self::for_nodes(&g, &stencils[p], |n, w, _| unsafe { *mom.get(n) += v * (w * m) });
                 });
-                for ((v, (&m, p)), &fixed) in
-                    grid.velocity.iter_mut().zip(grid.mass.iter().zip(&grid.momentum)).zip(&grid.fixed)
-                {
-                    *v = if m > cutoff && !fixed { *p / m } else { Vec2::ZERO };
-                }
+                self.nodal_velocities();
                 self.update_stress(dt);
             }
         }
@@ -346,8 +358,7 @@ impl Solver {
     fn contact(&mut self, v_new: &mut [Vec2], dt: f64) {
         self.indenter_force = Vec2::ZERO;
         let Some(ind) = self.indenter else { return };
-        let g = &self.grid;
-        let cutoff = g.mass.iter().cloned().fold(0.0, f64::max) * self.small_mass_fraction;
+        let (g, cutoff) = (&self.grid, self.mass_cutoff);
         let mut total = Vec2::ZERO;
         for j in 0..g.shape.ny {
             for i in 0..g.shape.nx {

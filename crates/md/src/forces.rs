@@ -271,12 +271,9 @@ impl EamForces {
         self.pass_seconds[1] += (t2 - t1).as_secs_f64();
         self.pass_seconds[2] += (t3 - t2).as_secs_f64();
         let energy = &atoms.energy;
-        let embedding = if want_energy {
-            // per-atom energies hold both parts; sum them directly
-            return deterministic_sum(n, |i| energy[i]);
-        } else {
-            deterministic_sum(n, |i| energy[i])
-        };
-        embedding + self.stripe_pair_energy.iter().sum::<f64>()
+        // with per-atom energies the array holds both parts; otherwise only the embedding
+        // energies, and the pair energies come from the stripe sums
+        let atom_sum = deterministic_sum(n, |i| energy[i]);
+        if want_energy { atom_sum } else { atom_sum + self.stripe_pair_energy.iter().sum::<f64>() }
     }
 }
