@@ -1,8 +1,9 @@
 """Draws the figures of docs/validation.md from run folders (matplotlib).
 
-Usage: python3 make_validation_figures.py LAMMPS_TXT OURS_K10 FORCE K100 K1000 [MD_QS GIMP_QS]
-(each run folder made by `nanoindent run tests/data/lammps/indent/nanoindent.toml`, with the
-contact settings named in validation.md).
+Usage: python3 make_validation_figures.py LAMMPS_TXT OURS_K10 FORCE K100 K1000
+       python3 make_validation_figures.py --gimp MD_QS GIMP_LEVELS GIMP_UNIFORM
+(the first from `nanoindent run tests/data/lammps/indent/nanoindent.toml` with the contact
+settings named in validation.md; the second from the runs of scenarios/check_gimp_vs_md.toml).
 """
 import csv
 import sys
@@ -31,38 +32,14 @@ def lammps(path):
     return d, l
 
 
-lmp, k10, force, k100, k1000 = sys.argv[1:6]
-fig, ax = plt.subplots(figsize=(7, 4.5))
-d, l = lammps(lmp)
-ax.plot(d, l, "k-", lw=3, alpha=0.35, label="LAMMPS fix indent, K = 10 eV/Å³")
-d, l = ours(k10)
-ax.plot(d, l, "C0-", lw=1.2, label="nanoindent, K = 10 eV/Å³")
-ax.set_xlabel("depth (Å)")
-ax.set_ylabel("load (nN per layer)")
-ax.set_xlim(0, 15)
-ax.legend()
-ax.set_title("Cu_u3 slab 19.9 nm × 10.2 nm, cylinder R = 3.6 nm, 72 m/s, 0 K")
-fig.tight_layout()
-fig.savefig("img/md_vs_lammps.png", dpi=120)
-
-fig, ax = plt.subplots(figsize=(7, 4.5))
-for folder, label, style in [(force, "force-based, F = 2md/Δt²", "k-"), (k10, "potential, K = 10 eV/Å³", "C0-"),
-                             (k100, "potential, K = 100 eV/Å³", "C1-"), (k1000, "potential, K = 1000 eV/Å³", "C2-")]:
-    d, l = ours(folder)
-    ax.plot(d, l, style, lw=1.2, label=label)
-ax.set_xlabel("depth (Å)")
-ax.set_ylabel("load (nN per layer)")
-ax.set_xlim(0, 8)
-ax.set_ylim(0, 25)
-ax.legend()
-ax.set_title("contact laws before the first load drop (same model)")
-fig.tight_layout()
-fig.savefig("img/contact_laws.png", dpi=120)
-
-# Continuum against MD, quasi-static (optional arguments 6 and 7: MD and GIMP run folders)
-if len(sys.argv) > 7:
+def gimp_figure(md, levels, uniform):
+    """Continuum against MD, quasi-static."""
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    for folder, label, style in [(sys.argv[6], "MD (96,915 atoms)", "k-"), (sys.argv[7], "GIMP continuum (84,728 points, h = 2 r0)", "C3-")]:
+    for folder, label, style in [
+        (md, "MD (96,915 atoms)", "k-"),
+        (levels, "GIMP, 4 levels, cells 8 r0 to r0 (51,840 points)", "C3-"),
+        (uniform, "GIMP, 1 level, cells 2 r0 (84,728 points)", "C0--"),
+    ]:
         d, l = ours(folder, "load_mean_nN")
         ax.plot(d, l, style, lw=1.4, label=label)
     ax.set_xlabel("depth (Å)")
@@ -71,3 +48,38 @@ if len(sys.argv) > 7:
     ax.set_title("86.8 nm × 57.8 nm workpiece, cylinder R = 7.2 nm, 7.2 m/s, ZJW04")
     fig.tight_layout()
     fig.savefig("img/gimp_vs_md.png", dpi=120)
+
+
+def contact_figures(lmp, k10, force, k100, k1000):
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    d, l = lammps(lmp)
+    ax.plot(d, l, "k-", lw=3, alpha=0.35, label="LAMMPS fix indent, K = 10 eV/Å³")
+    d, l = ours(k10)
+    ax.plot(d, l, "C0-", lw=1.2, label="nanoindent, K = 10 eV/Å³")
+    ax.set_xlabel("depth (Å)")
+    ax.set_ylabel("load (nN per layer)")
+    ax.set_xlim(0, 15)
+    ax.legend()
+    ax.set_title("Cu_u3 slab 19.9 nm × 10.2 nm, cylinder R = 3.6 nm, 72 m/s, 0 K")
+    fig.tight_layout()
+    fig.savefig("img/md_vs_lammps.png", dpi=120)
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for folder, label, style in [(force, "force-based, F = 2md/Δt²", "k-"), (k10, "potential, K = 10 eV/Å³", "C0-"),
+                                 (k100, "potential, K = 100 eV/Å³", "C1-"), (k1000, "potential, K = 1000 eV/Å³", "C2-")]:
+        d, l = ours(folder)
+        ax.plot(d, l, style, lw=1.2, label=label)
+    ax.set_xlabel("depth (Å)")
+    ax.set_ylabel("load (nN per layer)")
+    ax.set_xlim(0, 8)
+    ax.set_ylim(0, 25)
+    ax.legend()
+    ax.set_title("contact laws before the first load drop (same model)")
+    fig.tight_layout()
+    fig.savefig("img/contact_laws.png", dpi=120)
+
+
+if sys.argv[1] == "--gimp":
+    gimp_figure(*sys.argv[2:5])
+else:
+    contact_figures(*sys.argv[1:6])

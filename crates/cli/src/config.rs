@@ -166,10 +166,12 @@ pub enum SchemeKind {
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Gimp {
-    /// Cell size of the background grid, Å (default two lattice spacings 2 r0).
+    /// Cell size of the finest grid level, Å (default the lattice spacing r0); each coarser
+    /// level doubles it.
     #[serde(default, rename = "cell_size_A", skip_serializing_if = "Option::is_none")]
     pub cell_size_a: Option<f64>,
-    /// Material points per cell along each direction.
+    /// Material points per cell along each direction (on every level: a point splits into 2 × 2
+    /// when it enters a finer level).
     #[serde(default = "default_ppd")]
     pub points_per_direction: usize,
     /// MD steps per GIMP step: the GIMP step is this many `md.timestep_fs`.
@@ -178,13 +180,27 @@ pub struct Gimp {
     /// "musl", "usl" or "usf".
     #[serde(default = "default_scheme")]
     pub scheme: SchemeKind,
-    /// Grid levels (refinement towards the MD region); this version has one.
+    /// Grid levels: 1 is a uniform grid; more refine towards the region under the indenter.
     #[serde(default = "default_levels")]
     pub levels: usize,
+    /// Width of the finest level's region, centred under the indenter, nm (default
+    /// `md.region_width_nm`, else a third of the workpiece's width).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub refined_width_nm: Option<f64>,
+    /// Depth of the finest level's region below the surface, nm (default
+    /// `md.region_height_nm`, else 3/8 of the workpiece's height).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub refined_depth_nm: Option<f64>,
+    /// Cells of each coarser level between its region's edge and the next finer region.
+    #[serde(default = "default_margin_cells")]
+    pub margin_cells: usize,
 }
 
 fn default_ppd() -> usize {
     2
+}
+fn default_margin_cells() -> usize {
+    4
 }
 fn default_substeps() -> usize {
     5
@@ -204,6 +220,9 @@ impl Default for Gimp {
             md_steps_per_step: default_substeps(),
             scheme: default_scheme(),
             levels: default_levels(),
+            refined_width_nm: None,
+            refined_depth_nm: None,
+            margin_cells: default_margin_cells(),
         }
     }
 }
@@ -516,8 +535,17 @@ impl Config {
         }
         if self.method == Method::Gimp {
             let g = &self.gimp;
-            if g.levels != 1 {
-                bail!("gimp.levels = {}: this version has one grid level (refinement is not available yet)", g.levels);
+            if g.levels == 0 || g.levels > 8 {
+                bail!("gimp.levels = {}: must be 1 (a uniform grid) to 8", g.levels);
+            }
+            if g.margin_cells == 0 {
+                bail!("gimp.margin_cells = 0: must be at least 1");
+            }
+            if let Some(x) = g.refined_width_nm {
+                positive("gimp.refined_width_nm", x)?;
+            }
+            if let Some(x) = g.refined_depth_nm {
+                positive("gimp.refined_depth_nm", x)?;
             }
             if g.points_per_direction == 0 || g.points_per_direction > 4 {
                 bail!("gimp.points_per_direction = {}: must be 1 to 4", g.points_per_direction);

@@ -4,10 +4,10 @@
 
 use crate::config::{Config, SchemeKind, ShapeKind, Sides};
 use crate::model::{duration_ps, load_material, stages};
-use anyhow::{Result, bail};
+use anyhow::{Result, anyhow, bail};
 use nanoindent_core::units::NM_TO_A;
 use nanoindent_core::{Motion, Shape, Vec2};
-use nanoindent_gimp::{Grid, LinearElastic, Points, RigidIndenter, Scheme, Solver};
+use nanoindent_gimp::{Grid, GridShape, LinearElastic, NodeKind, Points, RigidIndenter, Scheme, Solver};
 
 /// A continuum-only indentation model.
 pub struct ContinuumModel {
@@ -36,43 +36,43 @@ pub fn build(cfg: &Config) -> Result<(ContinuumModel, serde_json::Value)> {
     // the same slab as the MD model: width nx·r0, ny rows of height (√3/2) r0 each
     let nx_atoms = ((w.width_nm * NM_TO_A / geo.r0_a).round() as usize).max(1);
     let rows = (w.height_nm * NM_TO_A / geo.row_spacing()).floor() as usize + 1;
-    let width = nx_atoms as f64 * geo.r0_a;
-    let h0 = g.cell_size_a.unwrap_or(2.0 * geo.r0_a);
-    let ncx = ((width / h0).round() as usize).max(2);
-    let h = width / ncx as f64; // cells fit the width exactly (periodic sides)
-    // the material fills whole cells, its surface on a grid line, as close to the slab's height
-    // (rows × row spacing) as the cells allow
-    let ncy = ((rows as f64 * geo.row_spacing() / h).round() as usize).max(2);
-    let height = ncy as f64 * h;
+    let levels = g.levels.max(1);
+    let h_fine = g.cell_size_a.unwrap_or(geo.r0_a);
+    let h0 = h_fine * (1usize << (levels - 1)) as f64;
+    // whole coarsest cells across the width and down from the surface (the workpiece is rounded
+    // to them: `check` prints the sizes used)
+    let ncx = ((nx_atoms as f64 * geo.r0_a / h0).round() as usize).max(2);
+    let width = ncx as f64 * h0;
+    let ncy = ((rows as f64 * geo.row_spacing() / h0).round() as usize).max(2);
+    let height = ncy as f64 * h0;
     let material =
         LinearElastic { c11: lat.c11, c12: lat.c12, c66: lat.c66, density: eam.mass_amu / geo.area_per_atom() };
     let dt_ps = g.md_steps_per_step as f64 * cfg.md.timestep_fs * 1e-3;
-    let stable = 0.5 * h / material.c_longitudinal();
+    let stable = 0.5 * h_fine / material.c_longitudinal();
     if dt_ps > stable {
         bail!(
-            "gimp.md_steps_per_step × md.timestep_fs = {:.1} fs exceeds the stable continuum step {:.1} fs for a cell of {h:.3} Å (CFL factor 0.5)",
+            "gimp.md_steps_per_step × md.timestep_fs = {:.1} fs exceeds the stable continuum step {:.1} fs for a cell of {h_fine:.3} Å (CFL factor 0.5)",
             dt_ps * 1e3,
             stable * 1e3
         );
     }
     let periodic = w.sides == Sides::Periodic;
     let below = 2; // node rows below the material
-    let above = ((0.5 * height / h).ceil() as usize).max(3); // room for the indented surface
-    let origin = Vec2::new(if periodic { 0.0 } else { -2.0 * h }, -(below as f64) * h);
+    let above = ((0.5 * height / h0).ceil() as usize).max(3); // room for the indented surface
+    let origin = Vec2::new(if periodic { 0.0 } else { -2.0 * h0 }, -(below as f64) * h0);
     let nnx = if periodic { ncx } else { ncx + 5 };
     let nny = below + ncy + above + 1;
-    let mut grid = Grid::new(origin, h, nnx, nny, [periodic, false]);
+    let base = GridShape { origin, h: h0, nx: nnx, ny: nny, periodic: [periodic, false] };
+    let tip_x = cfg.indenter.x_nm.map_or(0.5 * width, |x| x * NM_TO_A);
+    let regions = refinement_regions(cfg, levels, base, tip_x, width, height);
+    let mut grid = Grid::refined(base, &regions)
+        .map_err(|e| anyhow!("gimp: the refinement levels do not fit in the workpiece ({e}); use fewer gimp.levels, a smaller gimp.refined_width_nm / refined_depth_nm or gimp.margin_cells, or a larger workpiece"))?;
     let fixed_a = w.fixed_bottom_nm.map_or(2.0 * eam.cutoff_a, |f| f * NM_TO_A);
-    for j in 0..nny {
-        for i in 0..nnx {
-            if grid.shape.node_position(i, j).y <= fixed_a {
-                grid.fixed[i + nnx * j] = true;
-            }
-        }
-    }
+    grid.fix_where(|x| x.y <= fixed_a);
     let points =
-        Points::fill_rectangle(Vec2::ZERO, Vec2::new(width, height), h, g.points_per_direction, material.density);
+        Points::fill_rectangle(Vec2::ZERO, Vec2::new(width, height), h0, g.points_per_direction, material.density);
     let mut solver = Solver::new(grid, points, material);
+    solver.refine_points();
     solver.scheme = match g.scheme {
         SchemeKind::Musl => Scheme::Musl,
         SchemeKind::Usl => Scheme::Usl,
@@ -88,11 +88,27 @@ pub fn build(cfg: &Config) -> Result<(ContinuumModel, serde_json::Value)> {
     let motion = Motion::new(stages(cfg));
     let duration = duration_ps(cfg, &motion);
     let steps = (duration / dt_ps).ceil() as u64;
+    let level_list: Vec<serde_json::Value> = solver
+        .grid
+        .levels
+        .iter()
+        .enumerate()
+        .map(|(k, l)| {
+            let (lo, hi) = l.bounds();
+            serde_json::json!({
+                "cell_size_A": l.shape.h,
+                "region_A": [[lo.x, lo.y], [hi.x, hi.y]],
+                "points": solver.points.level.iter().filter(|&&p| p as usize == k).count(),
+            })
+        })
+        .collect();
     let described = serde_json::json!({
         "method": "gimp",
+        "width_A": width,
+        "height_A": height,
         "points": solver.points.len(),
-        "nodes": nnx * nny,
-        "cell_size_A": h,
+        "nodes": solver.grid.kind.iter().filter(|&&k| k == NodeKind::Free).count(),
+        "levels": level_list,
         "timestep_fs": dt_ps * 1e3,
         "max_timestep_fs": stable * 1e3,
         "duration_ps": duration,
@@ -102,12 +118,47 @@ pub fn build(cfg: &Config) -> Result<(ContinuumModel, serde_json::Value)> {
         solver,
         shape,
         motion,
-        tip_x: ind.x_nm.map_or(0.5 * width, |x| x * NM_TO_A),
+        tip_x,
         surface_y: height,
         dt_ps,
         thickness_a: cfg.material.layer_thickness_a,
     };
     Ok((model, described))
+}
+
+/// The regions of levels 1 … `levels − 1` (lower-left, upper-right corner, Å): the finest one
+/// `gimp.refined_width_nm` wide around the indenter axis and `refined_depth_nm` deep below the
+/// surface, each coarser one `gimp.margin_cells` of its own cells larger on the sides and below;
+/// every region snapped outwards to its parent's grid lines and reaching 2 parent cells above
+/// the surface.
+fn refinement_regions(
+    cfg: &Config,
+    levels: usize,
+    base: GridShape,
+    tip_x: f64,
+    width: f64,
+    height: f64,
+) -> Vec<(Vec2, Vec2)> {
+    let g = &cfg.gimp;
+    let half_w = 0.5 * g.refined_width_nm.or(cfg.md.region_width_nm).map_or(width / 3.0, |x| x * NM_TO_A);
+    let depth = g.refined_depth_nm.or(cfg.md.region_height_nm).map_or(0.375 * height, |x| x * NM_TO_A);
+    let o = base.origin;
+    let mut regions = Vec::with_capacity(levels.saturating_sub(1));
+    let (mut lo, mut hi) = (Vec2::new(tip_x - half_w, height - depth), Vec2::new(tip_x + half_w, height));
+    for k in (1..levels).rev() {
+        let hp = base.h / (1usize << (k - 1)) as f64; // the parent's cell size
+        let down = |x: f64, o: f64| o + ((x - o) / hp + 1e-9).floor() * hp;
+        let up = |x: f64, o: f64| o + ((x - o) / hp - 1e-9).ceil() * hp;
+        let r_lo = Vec2::new(down(lo.x, o.x), down(lo.y, o.y));
+        let r_hi = Vec2::new(up(hi.x, o.x), up(height + 2.0 * hp, o.y));
+        regions.push((r_lo, r_hi));
+        // the next coarser region: this one with a margin of its own cells
+        let m = g.margin_cells as f64 * hp;
+        lo = r_lo - Vec2::new(m, m);
+        hi = r_hi + Vec2::new(m, 0.0);
+    }
+    regions.reverse();
+    regions
 }
 
 impl ContinuumModel {
@@ -131,7 +182,7 @@ impl ContinuumModel {
         let xy: Vec<[f64; 2]> = p.x.iter().map(|x| [x.x, x.y]).collect();
         let vel: Vec<f64> = p.v.iter().flat_map(|v| [v.x, v.y]).collect();
         let stress: Vec<f64> = p.stress.iter().flat_map(|s| [s.xx, s.yy, s.xy]).collect();
-        let level = vec![0.0; p.len()];
+        let level: Vec<f64> = p.level.iter().map(|&l| l as f64).collect();
         write_vtu(
             path,
             &xy,

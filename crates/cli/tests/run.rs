@@ -155,6 +155,37 @@ fn a_continuum_run_writes_paraview_files_and_an_elastic_curve() {
 }
 
 #[test]
+fn a_refined_continuum_splits_its_points_and_loads_like_the_uniform_one() {
+    let cfg = root().join("tests/config/good/gimp_continuum.toml");
+    let max_load = |out: &std::path::Path, sets: &[&str]| -> f64 {
+        let mut cmd = bin();
+        cmd.arg("run").arg(&cfg).arg("--out").arg(out);
+        for s in sets {
+            cmd.arg("--set").arg(s);
+        }
+        let o = cmd.output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let s: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+        s["max_load_nN"].as_f64().unwrap()
+    };
+    let (uniform, refined) = (tmp("gimp-uniform"), tmp("gimp-refined"));
+    let p1 = max_load(&uniform, &[]);
+    // three levels: cells of 9.8, 4.9 and 2.45 Å, the finest around the contact
+    let p3 = max_load(
+        &refined,
+        &["gimp.levels=3", "gimp.cell_size_A=2.45", "gimp.refined_width_nm=6", "gimp.refined_depth_nm=3"],
+    );
+    assert!((p3 / p1 - 1.0).abs() < 0.15, "uniform {p1} nN, refined {p3} nN");
+    // the points of the finest level are in the output
+    let vtu = std::fs::read_to_string(refined.join("points_000000.vtu")).unwrap();
+    let level = vtu.split("Name=\"level\"").nth(1).unwrap().split("</DataArray>").next().unwrap();
+    let levels: std::collections::BTreeSet<&str> = level.split_whitespace().skip(2).collect();
+    assert!(levels.contains("0") && levels.contains("1") && levels.contains("2"), "{levels:?}");
+    std::fs::remove_dir_all(&uniform).ok();
+    std::fs::remove_dir_all(&refined).ok();
+}
+
+#[test]
 fn equilibration_starts_the_indentation_at_the_initial_temperature() {
     let out = tmp("equil");
     let sets = [

@@ -26,6 +26,9 @@ pub struct Points {
     /// Prescribed external force on each point, eV/Å (e.g. a surface traction times the point's
     /// share of the surface; the superposition method's boundary data enter here).
     pub external_force: Vec<Vec2>,
+    /// Grid level the point was made for (0 = coarsest; a point splits when it enters a finer
+    /// level).
+    pub level: Vec<u8>,
 }
 
 impl Points {
@@ -56,6 +59,38 @@ impl Points {
         self.def_grad.push(Mat2::IDENTITY);
         self.half_width.push(half_width);
         self.external_force.push(Vec2::ZERO);
+        self.level.push(0);
+    }
+
+    /// Splits point `p` into four children of half its half-width at the centres of its domain's
+    /// quarters, one level finer: each has a quarter of the mass, area and external force, and
+    /// the parent's velocity, stress, strain and deformation gradient, so that mass, momentum,
+    /// area and the area-weighted stress are conserved. The first child takes index `p`, the
+    /// others are appended.
+    pub fn split(&mut self, p: usize) {
+        let l = 0.5 * self.half_width[p];
+        let centre = self.x[p];
+        self.mass[p] *= 0.25;
+        self.area0[p] *= 0.25;
+        self.area[p] *= 0.25;
+        self.external_force[p] *= 0.25;
+        self.half_width[p] = l;
+        self.level[p] += 1;
+        let offsets = [Vec2::new(-l, -l), Vec2::new(l, -l), Vec2::new(-l, l), Vec2::new(l, l)];
+        self.x[p] = centre + offsets[0];
+        for d in &offsets[1..] {
+            self.x.push(centre + *d);
+            self.v.push(self.v[p]);
+            self.mass.push(self.mass[p]);
+            self.area0.push(self.area0[p]);
+            self.area.push(self.area[p]);
+            self.stress.push(self.stress[p]);
+            self.strain.push(self.strain[p]);
+            self.def_grad.push(self.def_grad[p]);
+            self.half_width.push(l);
+            self.external_force.push(self.external_force[p]);
+            self.level.push(self.level[p]);
+        }
     }
 
     /// Number of points.
@@ -77,5 +112,37 @@ impl Points {
     pub fn kinetic_energy(&self) -> f64 {
         0.5 * self.v.iter().zip(&self.mass).map(|(v, m)| m * v.length_squared()).sum::<f64>()
             * nanoindent_core::units::MVV_TO_EV
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn splitting_conserves_mass_momentum_area_and_stress() {
+        let mut p = Points::default();
+        p.push(Vec2::new(1.0, 2.0), 8.0, 4.0, 1.0);
+        p.push(Vec2::new(5.0, 2.0), 8.0, 4.0, 1.0);
+        p.v[0] = Vec2::new(0.3, -0.7);
+        p.stress[0] = Sym2 { xx: 1.0, yy: -2.0, xy: 0.5 };
+        p.area[0] = 4.4;
+        p.split(0);
+        assert_eq!(p.len(), 5);
+        let parent = [0usize, 2, 3, 4];
+        let mass: f64 = parent.iter().map(|&k| p.mass[k]).sum();
+        let area: f64 = parent.iter().map(|&k| p.area[k]).sum();
+        let mom = parent.iter().fold(Vec2::ZERO, |a, &k| a + p.v[k] * p.mass[k]);
+        let centroid = parent.iter().fold(Vec2::ZERO, |a, &k| a + p.x[k] * p.mass[k]) / mass;
+        let sxx: f64 = parent.iter().map(|&k| p.stress[k].xx * p.area[k]).sum();
+        assert!((mass - 8.0).abs() < 1e-14 && (area - 4.4).abs() < 1e-14);
+        assert!((mom - Vec2::new(0.3, -0.7) * 8.0).length() < 1e-14);
+        assert!((centroid - Vec2::new(1.0, 2.0)).length() < 1e-14);
+        assert!((sxx - 4.4).abs() < 1e-14);
+        assert!(parent.iter().all(|&k| p.half_width[k] == 0.5 && p.level[k] == 1));
+        // the children tile the parent's square
+        assert_eq!(p.x[0], Vec2::new(0.5, 1.5));
+        assert_eq!(p.x[4], Vec2::new(1.5, 2.5));
+        assert_eq!((p.x[1], p.level[1]), (Vec2::new(5.0, 2.0), 0));
     }
 }

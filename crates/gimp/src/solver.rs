@@ -8,8 +8,14 @@
 //! force f_i = −Σ_p A_p σ_p·∇S_ip; nodal velocities (nodes below a small mass are left at rest);
 //! momentum update with fixed nodes held at zero; grid-to-particle FLIP velocity and position
 //! update.
+//!
+//! On a grid of several levels, points first split when they have entered a finer level; a point
+//! whose 3 × 3 nodes are all free nodes of one level uses the tensor-product weights of that
+//! level, the others (those whose domain meets a level interface) the composite weights of
+//! `composite.rs`.
 
-use crate::grid::{Grid, GridShape};
+use crate::composite::{Weight, composite_weights};
+use crate::grid::{Grid, Level, NodeKind};
 use crate::material::LinearElastic;
 use crate::points::Points;
 use crate::weights::stencil;
@@ -29,12 +35,27 @@ pub enum Scheme {
     Musl,
 }
 
-/// The 3 × 3 nodes of one point: first node indices and the 1D weights with their derivatives.
+/// The 3 × 3 nodes of one point on one level: first node indices and the 1D weights with their
+/// derivatives; or, for a point at a level interface, the index of its composite weights.
 #[derive(Clone, Copy, Debug, Default)]
 struct Stencil {
     first: [i64; 2],
     wx: [(f64, f64); 3],
     wy: [(f64, f64); 3],
+    level: u32,
+    /// `REGULAR`, or the point's row in `Irregular`.
+    irregular: u32,
+}
+
+/// Marks a stencil that uses the tensor-product weights of its level.
+const REGULAR: u32 = u32::MAX;
+
+/// Composite weights of the points at level interfaces (CSR rows in point order).
+#[derive(Clone, Debug, Default)]
+struct Irregular {
+    offsets: Vec<usize>,
+    entries: Vec<Weight>,
+    scratch: Vec<(usize, f64, Vec2)>,
 }
 
 /// Node rows per stripe. A point touches the three node rows from its stencil's first row, so a
@@ -43,14 +64,18 @@ struct Stencil {
 /// (same order) for any number of threads.
 const STRIPE_ROWS: i64 = 4;
 
-/// Points bucketed by stripe (CSR), each stripe in increasing point index.
+/// Points with tensor-product stencils bucketed by level and stripe (CSR), each bucket in
+/// increasing point index; the points at level interfaces apart, mapped serially after them.
 #[derive(Clone, Debug, Default)]
 struct Stripes {
     offsets: Vec<usize>,
     points: Vec<u32>,
-    phases: [Vec<usize>; 2],
+    /// Per level: first bucket, number of stripes, and whether its stripes run serially.
+    levels: Vec<(usize, usize, bool)>,
     /// Fill positions while bucketing (scratch).
     fill: Vec<usize>,
+    /// Points with composite weights, in increasing index.
+    irregular: Vec<u32>,
 }
 
 /// A GIMP model: grid, points, material and scheme.
@@ -67,6 +92,7 @@ pub struct Solver {
     /// Nodes with less than this fraction of the largest nodal mass are treated as empty.
     pub small_mass_fraction: f64,
     stencils: Vec<Stencil>,
+    irregular: Irregular,
     /// Points bucketed by stripes of node rows, for the deterministic parallel maps.
     stripes: Stripes,
     /// A rigid indenter acting on the grid, if any.
@@ -101,6 +127,7 @@ impl Solver {
             scheme: Scheme::Musl,
             small_mass_fraction: 1e-10,
             stencils: Vec::new(),
+            irregular: Irregular::default(),
             stripes: Stripes::default(),
             indenter: None,
             indenter_force: Vec2::ZERO,
@@ -110,122 +137,256 @@ impl Solver {
     }
 
     /// The largest stable time step by the CFL condition with factor 0.5, ps:
-    /// Δt = 0.5 h / max_p(c_L + |v_p|).
+    /// Δt = 0.5 h_min / max_p(c_L + |v_p|) with h_min the finest level's cell size.
     pub fn stable_dt(&self) -> f64 {
         let vmax = self.points.v.iter().map(|v| v.length()).fold(0.0, f64::max);
-        0.5 * self.grid.shape.h / (self.material.c_longitudinal() + vmax)
+        0.5 * self.grid.finest_h() / (self.material.c_longitudinal() + vmax)
+    }
+
+    /// Splits every point that has entered a finer level than its own (repeatedly, until each
+    /// point is of the level it lies in); returns the number of splits. Nothing to do on a
+    /// single-level grid.
+    pub fn refine_points(&mut self) -> usize {
+        if self.grid.levels.len() == 1 {
+            return 0;
+        }
+        let (mut p, mut splits) = (0, 0);
+        while p < self.points.len() {
+            if (self.points.level[p] as usize) < self.grid.level_at(self.points.x[p]) {
+                self.points.split(p);
+                splits += 1;
+            } else {
+                p += 1;
+            }
+        }
+        splits
+    }
+
+    /// True when the 3 × 3 nodes from `first` on level `k` are all free (on level 0, nodes
+    /// outside a non-periodic grid are allowed: they are skipped).
+    fn all_free(grid: &Grid, k: usize, first: [i64; 2]) -> bool {
+        let lev = &grid.levels[k];
+        for b in 0..3 {
+            for a in 0..3 {
+                match lev.shape.index(first[0] + a, first[1] + b) {
+                    Some(n) if grid.kind[lev.offset + n] != NodeKind::Free => return false,
+                    None if k > 0 => return false,
+                    _ => {}
+                }
+            }
+        }
+        true
     }
 
     fn compute_stencils(&mut self) {
-        let g = self.grid.shape;
-        let (h, o) = (g.h, g.origin);
+        let grid = &self.grid;
+        let multilevel = grid.levels.len() > 1;
         let p = &self.points;
         self.stencils.resize(p.len(), Stencil::default());
         self.stencils.par_iter_mut().with_min_len(4096).zip(p.x.par_iter()).zip(p.half_width.par_iter()).for_each(
             |((s, x), &lp)| {
-                let (fx, wx) = stencil(x.x, o.x, h, lp);
-                let (fy, wy) = stencil(x.y, o.y, h, lp);
-                *s = Stencil { first: [fx, fy], wx, wy };
+                let k = if multilevel { grid.level_at(*x) } else { 0 };
+                let g = &grid.levels[k].shape;
+                let (fx, wx) = stencil(x.x, g.origin.x, g.h, lp);
+                let (fy, wy) = stencil(x.y, g.origin.y, g.h, lp);
+                let regular = !multilevel || Self::all_free(grid, k, [fx, fy]);
+                *s = Stencil { first: [fx, fy], wx, wy, level: k as u32, irregular: if regular { REGULAR } else { 0 } };
             },
         );
+        // composite weights for the points at level interfaces, serially in point order
+        let irr = &mut self.irregular;
+        irr.offsets.clear();
+        irr.entries.clear();
+        irr.offsets.push(0);
+        if multilevel {
+            for (k, s) in self.stencils.iter_mut().enumerate() {
+                if s.irregular != REGULAR {
+                    s.irregular = (irr.offsets.len() - 1) as u32;
+                    composite_weights(grid, p.x[k], p.half_width[k], &mut irr.scratch, &mut irr.entries);
+                    irr.offsets.push(irr.entries.len());
+                }
+            }
+        }
         self.bucket_stripes();
     }
 
-    /// Buckets the points by stripe of their stencil's first node row.
+    /// Buckets the regular points by level and by stripe of their stencil's first node row.
     fn bucket_stripes(&mut self) {
-        let shape = self.grid.shape;
-        let ny = shape.ny as i64;
-        let mut n = ((ny + STRIPE_ROWS - 1) / STRIPE_ROWS).max(1) as usize;
-        if shape.periodic[1] && n % 2 == 1 {
-            // an even number of stripes, so that the last and the first (neighbours across the
-            // period) are of different colours; the last stripe is then wider
-            n = if n > 1 { n - 1 } else { 1 };
-        }
-        let stripe_of = |first_row: i64| -> usize {
-            let row = if shape.periodic[1] { first_row.rem_euclid(ny) } else { first_row.clamp(0, ny - 1) };
-            ((row / STRIPE_ROWS) as usize).min(n - 1)
-        };
         let st = &mut self.stripes;
+        let levels = &self.grid.levels;
         // the colouring depends on the grid alone: set it up once
-        let new_colouring = st.offsets.len() != n + 1;
-        st.offsets.clear();
-        st.offsets.resize(n + 1, 0);
-        for s in &self.stencils {
-            st.offsets[stripe_of(s.first[1]) + 1] += 1;
+        if st.levels.len() != levels.len() {
+            st.levels.clear();
+            let mut first = 0;
+            for lev in levels {
+                let shape = lev.shape;
+                let mut n = ((shape.ny as i64 + STRIPE_ROWS - 1) / STRIPE_ROWS).max(1) as usize;
+                if shape.periodic[1] && n % 2 == 1 {
+                    // an even number of stripes, so that the last and the first (neighbours
+                    // across the period) are of different colours; the last stripe is then wider
+                    n = if n > 1 { n - 1 } else { 1 };
+                }
+                // with fewer than four stripes in a periodic direction the level runs serially
+                st.levels.push((first, n, shape.periodic[1] && n < 4));
+                first += n;
+            }
         }
-        for k in 0..n {
-            st.offsets[k + 1] += st.offsets[k];
-        }
-        st.fill.clone_from(&st.offsets);
-        st.points.resize(self.stencils.len(), 0);
+        let buckets = st.levels.last().map_or(0, |&(f, n, _)| f + n);
+        let bucket_of = |s: &Stencil| -> usize {
+            let (first, n, _) = st.levels[s.level as usize];
+            let shape = levels[s.level as usize].shape;
+            let ny = shape.ny as i64;
+            let row = if shape.periodic[1] { s.first[1].rem_euclid(ny) } else { s.first[1].clamp(0, ny - 1) };
+            first + ((row / STRIPE_ROWS) as usize).min(n - 1)
+        };
+        let mut offsets = std::mem::take(&mut st.offsets);
+        offsets.clear();
+        offsets.resize(buckets + 1, 0);
+        st.irregular.clear();
         for (p, s) in self.stencils.iter().enumerate() {
-            let k = stripe_of(s.first[1]);
-            st.points[st.fill[k]] = p as u32;
-            st.fill[k] += 1;
+            if s.irregular == REGULAR {
+                offsets[bucket_of(s) + 1] += 1;
+            } else {
+                st.irregular.push(p as u32);
+            }
         }
-        if !new_colouring {
-            return;
+        for k in 0..buckets {
+            offsets[k + 1] += offsets[k];
         }
-        // with one or two stripes in a periodic direction everything runs in one phase, serially
-        if shape.periodic[1] && n < 4 {
-            st.phases = [vec![], vec![]];
-            st.phases[0].push(usize::MAX);
-        } else {
-            st.phases = [(0..n).filter(|k| k % 2 == 0).collect(), (0..n).filter(|k| k % 2 == 1).collect()];
+        st.fill.clone_from(&offsets);
+        st.points.resize(offsets[buckets], 0);
+        for (p, s) in self.stencils.iter().enumerate() {
+            if s.irregular == REGULAR {
+                let k = bucket_of(s);
+                st.points[st.fill[k]] = p as u32;
+                st.fill[k] += 1;
+            }
         }
+        st.offsets = offsets;
     }
 
-    /// Calls `work(p)` for every point: the stripes of one colour in parallel, then the other.
-    /// Within `work`, a point may write to the nodes of its stencil.
+    /// Calls `work(p)` for every point: level by level, the stripes of one colour in parallel,
+    /// then the other; then the points at level interfaces one by one. Within `work`, a point may
+    /// write to the nodes of its stencil.
     fn for_points_striped(stripes: &Stripes, work: impl Fn(usize) + Sync) {
         use rayon::prelude::*;
-        if stripes.phases[0].first() == Some(&usize::MAX) {
-            for &p in &stripes.points {
-                work(p as usize);
+        let bucket = |b: usize| &stripes.points[stripes.offsets[b]..stripes.offsets[b + 1]];
+        for &(first, n, serial) in &stripes.levels {
+            if serial {
+                (first..first + n).flat_map(bucket).for_each(|&p| work(p as usize));
+                continue;
             }
-            return;
+            for colour in 0..2 {
+                (0..n).into_par_iter().filter(|s| s % 2 == colour).for_each(|s| {
+                    for &p in bucket(first + s) {
+                        work(p as usize);
+                    }
+                });
+            }
         }
-        for phase in &stripes.phases {
-            phase.par_iter().for_each(|&k| {
-                for &p in &stripes.points[stripes.offsets[k]..stripes.offsets[k + 1]] {
-                    work(p as usize);
-                }
-            });
+        for &p in &stripes.irregular {
+            work(p as usize);
         }
     }
 
-    /// Calls `f(node, S, ∇S)` for the nodes of point `p`.
+    /// Calls `f(node, S, ∇S)` for the nodes of a point with stencil `s`.
     #[inline(always)]
-    fn for_nodes(grid: &GridShape, s: &Stencil, mut f: impl FnMut(usize, f64, Vec2)) {
-        for (b, &(sy, dy)) in s.wy.iter().enumerate() {
-            for (a, &(sx, dx)) in s.wx.iter().enumerate() {
+    fn for_nodes(levels: &[Level], irr: &Irregular, s: &Stencil, mut f: impl FnMut(usize, f64, Vec2)) {
+        if s.irregular != REGULAR {
+            let r = s.irregular as usize;
+            for &(n, w, g) in &irr.entries[irr.offsets[r]..irr.offsets[r + 1]] {
+                f(n as usize, w, g);
+            }
+            return;
+        }
+        let lev = &levels[s.level as usize];
+        let sh = &lev.shape;
+        let cols = Self::axis_nodes(s.first[0], sh.nx, sh.periodic[0]);
+        let rows = Self::axis_nodes(s.first[1], sh.ny, sh.periodic[1]);
+        for (&(sy, dy), &row) in s.wy.iter().zip(&rows) {
+            if row == usize::MAX {
+                continue;
+            }
+            let base = lev.offset + row * sh.nx;
+            for (&(sx, dx), &col) in s.wx.iter().zip(&cols) {
                 let w = sx * sy;
-                if w == 0.0 && dx * sy == 0.0 && sx * dy == 0.0 {
+                if col == usize::MAX || (w == 0.0 && dx * sy == 0.0 && sx * dy == 0.0) {
                     continue;
                 }
-                if let Some(n) = grid.index(s.first[0] + a as i64, s.first[1] + b as i64) {
-                    f(n, w, Vec2::new(dx * sy, sx * dy));
-                }
+                f(base + col, w, Vec2::new(dx * sy, sx * dy));
             }
         }
+    }
+
+    /// The three node indices along one axis from `first` on a level of `n` nodes, wrapped when
+    /// `periodic`; `usize::MAX` for a node outside a non-periodic level.
+    #[inline(always)]
+    fn axis_nodes(first: i64, n: usize, periodic: bool) -> [usize; 3] {
+        let n = n as i64;
+        if first >= 0 && first + 2 < n {
+            let f = first as usize;
+            return [f, f + 1, f + 2];
+        }
+        let one = |k: i64| {
+            if periodic {
+                k.rem_euclid(n) as usize
+            } else if (0..n).contains(&k) {
+                k as usize
+            } else {
+                usize::MAX
+            }
+        };
+        [one(first), one(first + 1), one(first + 2)]
+    }
+
+    /// The weights (global node, S_ip, ∇S_ip) of every point at the current positions, after
+    /// splitting the points that entered a finer level (for checks and diagnostics).
+    pub fn point_weights(&mut self) -> Vec<Vec<(usize, f64, Vec2)>> {
+        self.refine_points();
+        self.compute_stencils();
+        self.stencils
+            .iter()
+            .map(|s| {
+                let mut w = Vec::new();
+                Self::for_nodes(&self.grid.levels, &self.irregular, s, |n, s, g| w.push((n, s, g)));
+                w
+            })
+            .collect()
     }
 
     /// Mass and momentum to the grid; nodal velocities (empty and fixed nodes at rest).
-    fn map_momentum(&mut self) {
+    /// With `with_forces`, the nodal forces of `map_forces` are mapped in the same pass.
+    fn map_momentum(&mut self, with_forces: bool) {
         self.grid.reset();
-        let (grid, pts) = (&mut self.grid, &self.points);
-        let g = grid.shape;
-        let (mass, mom, stencils) =
-            (SharedMut::new(&mut grid.mass), SharedMut::new(&mut grid.momentum), &self.stencils);
+        let (grid, pts, irr) = (&mut self.grid, &self.points, &self.irregular);
+        let levels = &grid.levels;
+        let (mass, mom, force, stencils) = (
+            SharedMut::new(&mut grid.mass),
+            SharedMut::new(&mut grid.momentum),
+            SharedMut::new(&mut grid.force),
+            &self.stencils,
+        );
         Self::for_points_striped(&self.stripes, |p| {
             let (m, v) = (pts.mass[p], pts.v[p]);
-            Self::for_nodes(&g, &stencils[p], |n, w, _| {
-                // SAFETY: stripes of one colour touch disjoint node rows (see STRIPE_ROWS).
-                unsafe {
-                    *mass.get(n) += w * m;
-                    *mom.get(n) += v * (w * m);
-                }
-            });
+            if with_forces {
+                let (a, sig, ext) = (pts.area[p], pts.stress[p], pts.external_force[p]);
+                Self::for_nodes(levels, irr, &stencils[p], |n, w, grad| {
+                    // SAFETY: stripes of one colour touch disjoint node rows (see STRIPE_ROWS).
+                    unsafe {
+                        *mass.get(n) += w * m;
+                        *mom.get(n) += v * (w * m);
+                        *force.get(n) += ext * w - sig.dot(grad) * a;
+                    }
+                });
+            } else {
+                Self::for_nodes(levels, irr, &stencils[p], |n, w, _| {
+                    // SAFETY: as above.
+                    unsafe {
+                        *mass.get(n) += w * m;
+                        *mom.get(n) += v * (w * m);
+                    }
+                });
+            }
         });
         self.mass_cutoff = grid.mass.iter().cloned().fold(0.0, f64::max) * self.small_mass_fraction;
         self.nodal_velocities();
@@ -244,12 +405,12 @@ impl Solver {
     /// Nodal forces: internal f_i = −Σ_p A_p σ_p·∇S_ip plus the prescribed external point forces
     /// Σ_p S_ip F_p.
     fn map_forces(&mut self) {
-        let (grid, pts) = (&mut self.grid, &self.points);
-        let g = grid.shape;
+        let (grid, pts, irr) = (&mut self.grid, &self.points, &self.irregular);
+        let levels = &grid.levels;
         let (force, stencils) = (SharedMut::new(&mut grid.force), &self.stencils);
         Self::for_points_striped(&self.stripes, |p| {
             let (a, sig, ext) = (pts.area[p], pts.stress[p], pts.external_force[p]);
-            Self::for_nodes(&g, &stencils[p], |n, w, grad| {
+            Self::for_nodes(levels, irr, &stencils[p], |n, w, grad| {
                 // SAFETY: stripes of one colour touch disjoint node rows (see STRIPE_ROWS).
                 unsafe { *force.get(n) += ext * w - sig.dot(grad) * a };
             });
@@ -258,8 +419,8 @@ impl Solver {
 
     /// Stress, deformation gradient and area from the nodal velocities `grid.velocity`.
     fn update_stress(&mut self, dt: f64) {
-        let grid = &self.grid;
-        let g = grid.shape;
+        let (grid, irr) = (&self.grid, &self.irregular);
+        let levels = &grid.levels;
         let vel = &grid.velocity;
         let mat = self.material;
         let pts = &mut self.points;
@@ -273,7 +434,7 @@ impl Solver {
             .zip(self.stencils.par_iter())
             .for_each(|(((((sig, eps), f), area), &a0), s)| {
                 let mut l = Mat2::ZERO;
-                Self::for_nodes(&g, s, |n, _, grad| {
+                Self::for_nodes(levels, irr, s, |n, _, grad| {
                     let v = vel[n];
                     l += Mat2::from_cols(v * grad.x, v * grad.y);
                 });
@@ -287,12 +448,16 @@ impl Solver {
 
     /// One step of `dt` ps.
     pub fn step(&mut self, dt: f64) {
+        self.refine_points();
         self.compute_stencils();
-        self.map_momentum();
         if self.scheme == Scheme::Usf {
+            self.map_momentum(false);
             self.update_stress(dt);
+            self.map_forces();
+        } else {
+            // the stresses of the start of the step: forces in the same pass
+            self.map_momentum(true);
         }
-        self.map_forces();
         // momentum update; nodal accelerations (v_new − v_old)/Δt
         let accel = FORCE_OVER_MASS_TO_A_PER_PS2;
         let cutoff = self.mass_cutoff;
@@ -309,15 +474,47 @@ impl Solver {
         }
         self.contact(&mut v_new, dt);
         // grid to points: FLIP velocity, positions with the new nodal velocities
-        {
-            let g = self.grid.shape;
+        if self.scheme == Scheme::Musl {
+            // and, in the same pass, the updated point momenta back to the grid (weights of the
+            // start of the step)
+            let (grid, irr) = (&mut self.grid, &self.irregular);
+            grid.momentum.iter_mut().for_each(|p| *p = Vec2::ZERO);
+            let (levels, v_old) = (&grid.levels, &grid.velocity);
+            let vn = &v_new;
+            let pts = &mut self.points;
+            let mass = &pts.mass;
+            let (mom, pv, px, stencils) = (
+                SharedMut::new(&mut grid.momentum),
+                SharedMut::new(&mut pts.v),
+                SharedMut::new(&mut pts.x),
+                &self.stencils,
+            );
+            Self::for_points_striped(&self.stripes, |p| {
+                let s = &stencils[p];
+                let (mut dv, mut vg) = (Vec2::ZERO, Vec2::ZERO);
+                Self::for_nodes(levels, irr, s, |n, w, _| {
+                    dv += (vn[n] - v_old[n]) * w;
+                    vg += vn[n] * w;
+                });
+                // SAFETY: each point is visited once; stripes of one colour touch disjoint node
+                // rows (see STRIPE_ROWS).
+                unsafe {
+                    let v = pv.get(p);
+                    *v += dv;
+                    *px.get(p) += vg * dt;
+                    let mv = *v * mass[p];
+                    Self::for_nodes(levels, irr, s, |n, w, _| *mom.get(n) += mv * w);
+                }
+            });
+        } else {
+            let (levels, irr) = (&self.grid.levels, &self.irregular);
             let v_old = &self.grid.velocity;
             let vn = &v_new;
             let pts = &mut self.points;
             pts.v.par_iter_mut().with_min_len(2048).zip(pts.x.par_iter_mut()).zip(self.stencils.par_iter()).for_each(
                 |((v, x), s)| {
                     let (mut dv, mut vg) = (Vec2::ZERO, Vec2::ZERO);
-                    Self::for_nodes(&g, s, |n, w, _| {
+                    Self::for_nodes(levels, irr, s, |n, w, _| {
                         dv += (vn[n] - v_old[n]) * w;
                         vg += vn[n] * w;
                     });
@@ -333,16 +530,6 @@ impl Solver {
                 self.update_stress(dt);
             }
             Scheme::Musl => {
-                // map the updated point momenta back (weights of the start of the step)
-                let (grid, pts) = (&mut self.grid, &self.points);
-                grid.momentum.iter_mut().for_each(|p| *p = Vec2::ZERO);
-                let g = grid.shape;
-                let (mom, stencils) = (SharedMut::new(&mut grid.momentum), &self.stencils);
-                Self::for_points_striped(&self.stripes, |p| {
-                    let (m, v) = (pts.mass[p], pts.v[p]);
-                    // SAFETY: stripes of one colour touch disjoint node rows (see STRIPE_ROWS).
-                    Self::for_nodes(&g, &stencils[p], |n, w, _| unsafe { *mom.get(n) += v * (w * m) });
-                });
                 self.nodal_velocities();
                 self.update_stress(dt);
             }
@@ -360,23 +547,26 @@ impl Solver {
         let Some(ind) = self.indenter else { return };
         let (g, cutoff) = (&self.grid, self.mass_cutoff);
         let mut total = Vec2::ZERO;
-        for j in 0..g.shape.ny {
-            for i in 0..g.shape.nx {
-                let n = i + g.shape.nx * j;
-                let m = g.mass[n];
-                if m <= cutoff || g.fixed[n] {
-                    continue;
-                }
-                let x = g.shape.node_position(i, j);
-                if x.y < ind.tip.y {
-                    continue;
-                }
-                if let Some((_, normal)) = ind.shape.penetration(ind.tip, x) {
-                    let approach = (v_new[n] - ind.velocity).dot(normal);
-                    if approach < 0.0 {
-                        let dv = -normal * approach;
-                        v_new[n] += dv;
-                        total -= dv * (m / dt * MVV_TO_EV);
+        for lev in &g.levels {
+            let s = lev.shape;
+            for j in 0..s.ny {
+                for i in 0..s.nx {
+                    let n = lev.offset + i + s.nx * j;
+                    let m = g.mass[n];
+                    if m <= cutoff || g.fixed[n] {
+                        continue;
+                    }
+                    let x = s.node_position(i, j);
+                    if x.y < ind.tip.y {
+                        continue;
+                    }
+                    if let Some((_, normal)) = ind.shape.penetration(ind.tip, x) {
+                        let approach = (v_new[n] - ind.velocity).dot(normal);
+                        if approach < 0.0 {
+                            let dv = -normal * approach;
+                            v_new[n] += dv;
+                            total -= dv * (m / dt * MVV_TO_EV);
+                        }
                     }
                 }
             }
@@ -392,8 +582,9 @@ impl Solver {
 
     /// Grid mass and momentum sums (after a step's particle-to-grid map), for conservation checks.
     pub fn grid_totals(&mut self) -> (f64, Vec2) {
+        self.refine_points();
         self.compute_stencils();
-        self.map_momentum();
+        self.map_momentum(false);
         (self.grid.mass.iter().sum(), self.grid.momentum.iter().fold(Vec2::ZERO, |a, b| a + *b))
     }
 }

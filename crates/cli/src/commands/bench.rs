@@ -13,7 +13,8 @@ use std::time::Instant;
 pub enum Bench {
     /// NVE at 300 K on a periodic triangular crystal of NX atoms per row and NY rows.
     Md(MdArgs),
-    /// MUSL steps of a periodic elastic block of material points (4 per cell).
+    /// MUSL steps of a periodic elastic block of material points (4 per cell), on one grid level
+    /// or on nested levels refined towards the centre.
     Gimp(GimpArgs),
 }
 
@@ -26,11 +27,14 @@ pub struct GimpArgs {
     /// Steps to time.
     #[arg(long, default_value_t = 200)]
     pub steps: u64,
+    /// Grid levels: each finer level covers the middle half (each way) of the one before.
+    #[arg(long, default_value_t = 1)]
+    pub levels: usize,
 }
 
 /// MUSL benchmark: prints points, steps, seconds, point_updates_per_s.
 fn run_gimp(a: GimpArgs) -> Result<()> {
-    use nanoindent_gimp::{Grid, LinearElastic, Points, Solver};
+    use nanoindent_gimp::{Grid, GridShape, LinearElastic, Points, Solver};
     let eam = Eam::load(nanoindent_md::eam::BUILTIN_ZJW04)?;
     let lat = lattice_properties(&eam);
     let material = LinearElastic {
@@ -41,9 +45,22 @@ fn run_gimp(a: GimpArgs) -> Result<()> {
     };
     let h = 2.0 * lat.r0_a;
     let n = a.cells;
-    let grid = Grid::new(Vec2::ZERO, h, n, n, [true, true]);
+    if a.levels == 0 || n < 4 << a.levels {
+        bail!("bench gimp: need at least one level and at least 4 × 2^levels cells");
+    }
+    let base = GridShape { origin: Vec2::ZERO, h, nx: n, ny: n, periodic: [true, true] };
+    let (mut lo, mut size) = (Vec2::ZERO, n as f64 * h);
+    let regions: Vec<(Vec2, Vec2)> = (1..a.levels)
+        .map(|_| {
+            lo += Vec2::splat(0.25 * size);
+            size *= 0.5;
+            (lo, lo + Vec2::splat(size))
+        })
+        .collect();
+    let grid = Grid::refined(base, &regions).map_err(|e| anyhow::anyhow!(e))?;
     let points = Points::fill_rectangle(Vec2::ZERO, Vec2::splat(n as f64 * h), h, 2, material.density);
     let mut s = Solver::new(grid, points, material);
+    s.refine_points();
     let k = std::f64::consts::TAU / (n as f64 * h);
     for (v, x) in s.points.v.iter_mut().zip(&s.points.x) {
         *v = Vec2::new((k * x.y).sin(), (k * x.x).cos()) * 0.05;
@@ -62,6 +79,7 @@ fn run_gimp(a: GimpArgs) -> Result<()> {
         "point_updates_per_s": np as f64 * a.steps as f64 / seconds,
         "threads": rayon::current_num_threads(),
         "scheme": "MUSL",
+        "levels": a.levels,
     });
     println!("{}", serde_json::to_string(&out)?);
     Ok(())

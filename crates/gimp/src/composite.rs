@@ -1,0 +1,101 @@
+//! uGIMP weights on the composite grid of several levels, for the points whose domain meets a
+//! level interface: S_ip = (1/V_p) ∫_{Ω_p} N_i dx and ∇S_ip = (1/V_p) ∫_{Ω_p} ∇N_i dx with N_i the
+//! bilinear hats of the composite cells and the transitional (hanging) nodes shared half and half
+//! by their two coarser neighbours (physics.md §1.6). The integrals are exact: the point's square
+//! is cut by every composite cell it meets, and on each cut a bilinear hat is a product of two
+//! linear functions. For a point inside one level this gives the tensor-product weights of
+//! `weights::ugimp`.
+
+use crate::grid::{Grid, NodeKind};
+use nanoindent_core::Vec2;
+
+/// One weight: global node index, S_ip and ∇S_ip (1/Å).
+pub type Weight = (u32, f64, Vec2);
+
+/// Integrals over `[u0, u1]` (within the cell `[c0, c0 + h]`) of the cell's left and right hats
+/// and of their derivatives.
+#[inline]
+fn hat_integrals(c0: f64, h: f64, u0: f64, u1: f64) -> ([f64; 2], [f64; 2]) {
+    let c1 = c0 + h;
+    let left = ((c1 - u0) * (c1 - u0) - (c1 - u1) * (c1 - u1)) / (2.0 * h);
+    let right = ((u1 - c0) * (u1 - c0) - (u0 - c0) * (u0 - c0)) / (2.0 * h);
+    let d = (u1 - u0) / h;
+    ([left, right], [-d, d])
+}
+
+/// Adds `(node, w, grad)` to `out`, merging with an entry of the same node from `start` on.
+fn add(out: &mut Vec<Weight>, start: usize, node: u32, w: f64, grad: Vec2) {
+    if let Some(e) = out[start..].iter_mut().find(|e| e.0 == node) {
+        e.1 += w;
+        e.2 += grad;
+    } else {
+        out.push((node, w, grad));
+    }
+}
+
+/// Appends to `out` the composite weights of a point at `x` with half-width `lp` (Å), one entry
+/// per free node (in a fixed order). Cells outside a non-periodic level-0 grid contribute nothing.
+/// `scratch` is working space (cleared here).
+pub fn composite_weights(grid: &Grid, x: Vec2, lp: f64, scratch: &mut Vec<(usize, f64, Vec2)>, out: &mut Vec<Weight>) {
+    let start = out.len();
+    let inv_v = 1.0 / (4.0 * lp * lp);
+    let (qlo, qhi) = (x - Vec2::splat(lp), x + Vec2::splat(lp));
+    let local = scratch;
+    local.clear();
+    for lev in &grid.levels {
+        let s = lev.shape;
+        let (h, o) = (s.h, s.origin);
+        let first = [((qlo.x - o.x) / h).floor() as i64, ((qlo.y - o.y) / h).floor() as i64];
+        let last = [((qhi.x - o.x) / h).floor() as i64, ((qhi.y - o.y) / h).floor() as i64];
+        for cj in first[1]..=last[1] {
+            for ci in first[0]..=last[0] {
+                // cells of this level: inside the level, not covered by the next
+                let inside = |c: i64, n: usize, periodic: bool| periodic || (c >= 0 && c + 1 < n as i64);
+                if !(inside(ci, s.nx, s.periodic[0]) && inside(cj, s.ny, s.periodic[1])) {
+                    continue;
+                }
+                if let Some([i0, j0, i1, j1]) = lev.child {
+                    let (ci_w, cj_w) = wrapped(ci, cj, &s);
+                    if ci_w >= i0 as i64 && ci_w < i1 as i64 && cj_w >= j0 as i64 && cj_w < j1 as i64 {
+                        continue;
+                    }
+                }
+                let c0 = o + Vec2::new(ci as f64, cj as f64) * h;
+                let (u0, u1) = (qlo.x.max(c0.x), qhi.x.min(c0.x + h));
+                let (v0, v1) = (qlo.y.max(c0.y), qhi.y.min(c0.y + h));
+                if u1 <= u0 || v1 <= v0 {
+                    continue;
+                }
+                let (ax, dx) = hat_integrals(c0.x, h, u0, u1);
+                let (ay, dy) = hat_integrals(c0.y, h, v0, v1);
+                for b in 0..2 {
+                    for a in 0..2 {
+                        let Some(local_n) = s.index(ci + a as i64, cj + b as i64) else { continue };
+                        let w = ax[a] * ay[b] * inv_v;
+                        let g = Vec2::new(dx[a] * ay[b], ax[a] * dy[b]) * inv_v;
+                        local.push((lev.offset + local_n, w, g));
+                    }
+                }
+            }
+        }
+    }
+    for &(n, w, g) in local.iter() {
+        match grid.kind[n] {
+            NodeKind::Free => add(out, start, n as u32, w, g),
+            NodeKind::Alias(owner) => add(out, start, owner, w, g),
+            NodeKind::Hanging(a, b) => {
+                add(out, start, a, 0.5 * w, 0.5 * g);
+                add(out, start, b, 0.5 * w, 0.5 * g);
+            }
+            NodeKind::Covered => debug_assert!(false, "a composite cell has a covered corner"),
+        }
+    }
+    debug_assert!(out[start..].iter().all(|e| grid.kind[e.0 as usize] == NodeKind::Free));
+}
+
+/// Cell indices wrapped into a periodic level's range.
+#[inline]
+fn wrapped(ci: i64, cj: i64, s: &crate::grid::GridShape) -> (i64, i64) {
+    let w = |c: i64, n: usize, p: bool| if p { c.rem_euclid(n as i64) } else { c };
+    (w(ci, s.nx, s.periodic[0]), w(cj, s.ny, s.periodic[1]))
+}
