@@ -1,7 +1,7 @@
 //! uGIMP weights on the composite grid of several levels, for the points whose domain meets a
 //! level interface: S_ip = (1/V_p) ∫_{Ω_p} N_i dx and ∇S_ip = (1/V_p) ∫_{Ω_p} ∇N_i dx with N_i the
 //! bilinear hats of the composite cells and the transitional (hanging) nodes shared half and half
-//! by their two coarser neighbours (physics.md §1.6). The integrals are exact: the point's square
+//! by their two coarser neighbours (see `grid.rs`). The integrals are exact: the point's square
 //! is cut by every composite cell it meets, and on each cut a bilinear hat is a product of two
 //! linear functions. For a point inside one level this gives the tensor-product weights of
 //! `weights::ugimp`.

@@ -1,6 +1,6 @@
 //! The background grid: one uniform level, or a structured hierarchy of levels whose cell size
-//! halves towards a refinement region (physics.md §1.6), with the node arrays of all levels in
-//! one structure of arrays.
+//! halves towards a refinement region (structured refinement after Ma, Lu & Komanduri, CMES
+//! 12:213, 2006), with the node arrays of all levels in one structure of arrays.
 //!
 //! Level 0 covers the whole domain. Level k ≥ 1 covers a rectangle of whole level-(k−1) cells
 //! (its *region*) with cells of half the size; the regions are nested with at least one coarser
