@@ -13,7 +13,7 @@
 //! composite cells with the hanging nodes so constrained: a continuous field that reproduces
 //! constants and linear functions exactly on both sides of every level interface.
 
-use nanoindent_core::Vec2;
+use nanoindent_core::{Sym2, Vec2};
 
 /// The geometry of a uniform grid of `nx` × `ny` nodes at spacing `h` (Å) from `origin`;
 /// periodic directions wrap node nx to node 0 (then nx·h is the period).
@@ -106,8 +106,12 @@ pub struct Grid {
     pub force: Vec<Vec2>,
     /// Nodal velocity, Å/ps.
     pub velocity: Vec<Vec2>,
-    /// Nodes whose velocity is held at zero (fixed boundary).
+    /// Nodes whose velocity is prescribed (fixed boundary).
     pub fixed: Vec<bool>,
+    /// The prescribed velocity of the fixed nodes (zero unless set), Å/ps.
+    pub fixed_velocity: Vec<Vec2>,
+    /// Σ_p S_ip m_p σ_p when the solver tracks nodal stresses (amu·eV/Å²), else empty.
+    pub stress_mass: Vec<Sym2>,
 }
 
 /// Tolerance, in cells, for a region's corner to count as lying on a grid line.
@@ -191,6 +195,8 @@ impl Grid {
             force: vec![Vec2::ZERO; n],
             velocity: vec![Vec2::ZERO; n],
             fixed: vec![false; n],
+            fixed_velocity: vec![Vec2::ZERO; n],
+            stress_mass: Vec::new(),
         })
     }
 
@@ -263,11 +269,33 @@ impl Grid {
         }
     }
 
+    /// The free nodes inside the rectangle `lo`–`hi` (Å), in index order.
+    pub fn free_nodes_in(&self, lo: Vec2, hi: Vec2, out: &mut Vec<usize>) {
+        out.clear();
+        for lev in &self.levels {
+            let s = lev.shape;
+            let range = |a: f64, b: f64, o: f64, n: usize| {
+                let first = ((a - o) / s.h).ceil().max(0.0) as usize;
+                let last = (((b - o) / s.h).floor().max(-1.0) + 1.0) as usize;
+                first..last.min(n)
+            };
+            for j in range(lo.y, hi.y, s.origin.y, s.ny) {
+                for i in range(lo.x, hi.x, s.origin.x, s.nx) {
+                    let n = lev.offset + i + s.nx * j;
+                    if self.kind[n] == NodeKind::Free {
+                        out.push(n);
+                    }
+                }
+            }
+        }
+    }
+
     /// Zeroes mass, momentum and force.
     pub fn reset(&mut self) {
         self.mass.iter_mut().for_each(|m| *m = 0.0);
         self.momentum.iter_mut().for_each(|p| *p = Vec2::ZERO);
         self.force.iter_mut().for_each(|f| *f = Vec2::ZERO);
+        self.stress_mass.iter_mut().for_each(|s| *s = Sym2::ZERO);
     }
 }
 

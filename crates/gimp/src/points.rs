@@ -29,7 +29,19 @@ pub struct Points {
     /// Grid level the point was made for (0 = coarsest; a point splits when it enters a finer
     /// level).
     pub level: Vec<u8>,
+    /// Which edges of the filled rectangle the point's domain lies on (bits `SURFACE_LEFT`,
+    /// `SURFACE_RIGHT`, `SURFACE_BOTTOM`, `SURFACE_TOP`); children keep the edges they share.
+    pub surface: Vec<u8>,
 }
+
+/// `Points::surface` bit: on the left edge.
+pub const SURFACE_LEFT: u8 = 1;
+/// `Points::surface` bit: on the right edge.
+pub const SURFACE_RIGHT: u8 = 2;
+/// `Points::surface` bit: on the bottom edge.
+pub const SURFACE_BOTTOM: u8 = 4;
+/// `Points::surface` bit: on the top edge.
+pub const SURFACE_TOP: u8 = 8;
 
 impl Points {
     /// Points filling a rectangle `lo`–`hi` with `per_cell` × `per_cell` points per grid cell of
@@ -42,6 +54,11 @@ impl Points {
         for j in 0..ny {
             for i in 0..nx {
                 p.push(lo + Vec2::new((i as f64 + 0.5) * d, (j as f64 + 0.5) * d), d * d * density, d * d, 0.5 * d);
+                let k = p.len() - 1;
+                p.surface[k] = if i == 0 { SURFACE_LEFT } else { 0 }
+                    | if i + 1 == nx { SURFACE_RIGHT } else { 0 }
+                    | if j == 0 { SURFACE_BOTTOM } else { 0 }
+                    | if j + 1 == ny { SURFACE_TOP } else { 0 };
             }
         }
         p
@@ -60,6 +77,7 @@ impl Points {
         self.half_width.push(half_width);
         self.external_force.push(Vec2::ZERO);
         self.level.push(0);
+        self.surface.push(0);
     }
 
     /// Splits point `p` into four children of half its half-width at the centres of its domain's
@@ -77,8 +95,18 @@ impl Points {
         self.half_width[p] = l;
         self.level[p] += 1;
         let offsets = [Vec2::new(-l, -l), Vec2::new(l, -l), Vec2::new(-l, l), Vec2::new(l, l)];
+        // the edges each quarter shares with the parent
+        let keep = [
+            SURFACE_LEFT | SURFACE_BOTTOM,
+            SURFACE_RIGHT | SURFACE_BOTTOM,
+            SURFACE_LEFT | SURFACE_TOP,
+            SURFACE_RIGHT | SURFACE_TOP,
+        ];
+        let surface = self.surface[p];
         self.x[p] = centre + offsets[0];
-        for d in &offsets[1..] {
+        self.surface[p] = surface & keep[0];
+        for (d, &edges) in offsets[1..].iter().zip(&keep[1..]) {
+            self.surface.push(surface & edges);
             self.x.push(centre + *d);
             self.v.push(self.v[p]);
             self.mass.push(self.mass[p]);

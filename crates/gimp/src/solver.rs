@@ -6,7 +6,7 @@
 //!
 //! Common steps: weights at the current positions; particle-to-grid mass, momentum and internal
 //! force f_i = −Σ_p A_p σ_p·∇S_ip; nodal velocities (nodes below a small mass are left at rest);
-//! momentum update with fixed nodes held at zero; grid-to-particle FLIP velocity and position
+//! momentum update with fixed nodes at their prescribed velocity; grid-to-particle FLIP velocity and position
 //! update.
 //!
 //! On a grid of several levels, points first split when they have entered a finer level; a point
@@ -103,6 +103,15 @@ pub struct Solver {
     mass_cutoff: f64,
     /// Updated nodal velocities of the step (scratch).
     v_new: Vec<Vec2>,
+    /// Viscous damping of the nodal velocities (force −α m v), 1/ps; zero for elastodynamics, a
+    /// positive value settles a quasi-static problem.
+    pub damping_per_ps: f64,
+    /// Map the point stresses to the nodes every step, for `stress_at`.
+    pub track_nodal_stress: bool,
+    /// Extra velocities of some nodes for the contact test (global node, Å/ps, sorted by node):
+    /// the contact then holds the node's velocity plus this one out of the indenter (the
+    /// superposition method puts the dislocations' own surface velocity here).
+    pub contact_velocity_offset: Vec<(u32, Vec2)>,
 }
 
 /// A rigid indenter for the continuum: shape, tip position at the end of the coming step, and
@@ -133,6 +142,9 @@ impl Solver {
             indenter_force: Vec2::ZERO,
             mass_cutoff: 0.0,
             v_new: Vec::new(),
+            damping_per_ps: 0.0,
+            track_nodal_stress: false,
+            contact_velocity_offset: Vec::new(),
         }
     }
 
@@ -339,6 +351,41 @@ impl Solver {
         [one(first), one(first + 1), one(first + 2)]
     }
 
+    /// The stress at `x` interpolated from the nodes (mass-weighted nodal averages of the point
+    /// stresses of the last step, bilinear in the cell of the finest level at `x`, over the
+    /// corners that carry mass), eV/Å²; zero where no node has mass. Needs
+    /// `track_nodal_stress`.
+    pub fn stress_at(&self, x: Vec2) -> Sym2 {
+        let g = &self.grid;
+        assert!(self.track_nodal_stress && !g.stress_mass.is_empty(), "stress_at needs track_nodal_stress");
+        let k = g.level_at(x);
+        let lev = &g.levels[k];
+        let s = lev.shape;
+        let (fx, fy) = ((x.x - s.origin.x) / s.h, (x.y - s.origin.y) / s.h);
+        let (ci, cj) = (fx.floor(), fy.floor());
+        let (tx, ty) = (fx - ci, fy - cj);
+        let (mut sum, mut wsum) = (Sym2::ZERO, 0.0);
+        for (a, b, w) in
+            [(0, 0, (1.0 - tx) * (1.0 - ty)), (1, 0, tx * (1.0 - ty)), (0, 1, (1.0 - tx) * ty), (1, 1, tx * ty)]
+        {
+            let Some(local) = s.index(ci as i64 + a, cj as i64 + b) else { continue };
+            let nodes = match g.kind[lev.offset + local] {
+                NodeKind::Free => [lev.offset + local, usize::MAX],
+                NodeKind::Alias(o) => [o as usize, usize::MAX],
+                NodeKind::Hanging(p, q) => [p as usize, q as usize],
+                NodeKind::Covered => continue,
+            };
+            let share = if nodes[1] == usize::MAX { 1.0 } else { 0.5 };
+            for n in nodes.into_iter().filter(|&n| n != usize::MAX) {
+                if g.mass[n] > self.mass_cutoff {
+                    sum += g.stress_mass[n] * (w * share / g.mass[n]);
+                    wsum += w * share;
+                }
+            }
+        }
+        if wsum > 0.0 { sum * (1.0 / wsum) } else { Sym2::ZERO }
+    }
+
     /// The weights (global node, S_ip, ∇S_ip) of every point at the current positions, after
     /// splitting the points that entered a finer level (for checks and diagnostics).
     pub fn point_weights(&mut self) -> Vec<Vec<(usize, f64, Vec2)>> {
@@ -357,17 +404,28 @@ impl Solver {
     /// Mass and momentum to the grid; nodal velocities (empty and fixed nodes at rest).
     /// With `with_forces`, the nodal forces of `map_forces` are mapped in the same pass.
     fn map_momentum(&mut self, with_forces: bool) {
+        let n_nodes = self.grid.node_count();
+        if self.track_nodal_stress && self.grid.stress_mass.len() != n_nodes {
+            self.grid.stress_mass = vec![Sym2::ZERO; n_nodes];
+        }
         self.grid.reset();
+        let track = self.track_nodal_stress;
         let (grid, pts, irr) = (&mut self.grid, &self.points, &self.irregular);
         let levels = &grid.levels;
-        let (mass, mom, force, stencils) = (
+        let (mass, mom, force, stress, stencils) = (
             SharedMut::new(&mut grid.mass),
             SharedMut::new(&mut grid.momentum),
             SharedMut::new(&mut grid.force),
+            SharedMut::new(&mut grid.stress_mass),
             &self.stencils,
         );
         Self::for_points_striped(&self.stripes, |p| {
             let (m, v) = (pts.mass[p], pts.v[p]);
+            if track {
+                let ms = pts.stress[p] * m;
+                // SAFETY: stripes of one colour touch disjoint node rows (see STRIPE_ROWS).
+                Self::for_nodes(levels, irr, &stencils[p], |n, w, _| unsafe { *stress.get(n) += ms * w });
+            }
             if with_forces {
                 let (a, sig, ext) = (pts.area[p], pts.stress[p], pts.external_force[p]);
                 Self::for_nodes(levels, irr, &stencils[p], |n, w, grad| {
@@ -392,13 +450,24 @@ impl Solver {
         self.nodal_velocities();
     }
 
-    /// Nodal velocities from nodal momenta; empty and fixed nodes at rest.
+    /// Nodal velocities from nodal momenta; fixed nodes at their prescribed velocity, empty ones
+    /// at rest.
     fn nodal_velocities(&mut self) {
         let (grid, cutoff) = (&mut self.grid, self.mass_cutoff);
-        for ((v, (&m, p)), &fixed) in
-            grid.velocity.iter_mut().zip(grid.mass.iter().zip(&grid.momentum)).zip(&grid.fixed)
+        for (((v, (&m, p)), &fixed), &vf) in grid
+            .velocity
+            .iter_mut()
+            .zip(grid.mass.iter().zip(&grid.momentum))
+            .zip(&grid.fixed)
+            .zip(&grid.fixed_velocity)
         {
-            *v = if m > cutoff && !fixed { *p / m } else { Vec2::ZERO };
+            *v = if fixed {
+                vf
+            } else if m > cutoff {
+                *p / m
+            } else {
+                Vec2::ZERO
+            };
         }
     }
 
@@ -460,7 +529,7 @@ impl Solver {
         }
         // momentum update; nodal accelerations (v_new − v_old)/Δt
         let accel = FORCE_OVER_MASS_TO_A_PER_PS2;
-        let cutoff = self.mass_cutoff;
+        let (cutoff, damping) = (self.mass_cutoff, self.damping_per_ps);
         let n_nodes = self.grid.mass.len();
         let mut v_new = std::mem::take(&mut self.v_new);
         v_new.clear();
@@ -468,8 +537,10 @@ impl Solver {
         let gr = &self.grid;
         for (n, vn) in v_new.iter_mut().enumerate() {
             let m = gr.mass[n];
-            if m > cutoff && !gr.fixed[n] {
-                *vn = gr.velocity[n] + gr.force[n] * (accel * dt / m);
+            if gr.fixed[n] {
+                *vn = gr.fixed_velocity[n];
+            } else if m > cutoff {
+                *vn = gr.velocity[n] * (1.0 - damping * dt) + gr.force[n] * (accel * dt / m);
             }
         }
         self.contact(&mut v_new, dt);
@@ -561,7 +632,11 @@ impl Solver {
                         continue;
                     }
                     if let Some((_, normal)) = ind.shape.penetration(ind.tip, x) {
-                        let approach = (v_new[n] - ind.velocity).dot(normal);
+                        let offset = self
+                            .contact_velocity_offset
+                            .binary_search_by_key(&(n as u32), |e| e.0)
+                            .map_or(Vec2::ZERO, |k| self.contact_velocity_offset[k].1);
+                        let approach = (v_new[n] + offset - ind.velocity).dot(normal);
                         if approach < 0.0 {
                             let dv = -normal * approach;
                             v_new[n] += dv;

@@ -1,0 +1,129 @@
+//! The van der Giessen–Needleman superposition between the dislocations and the continuum
+//! (MSMSE 3:689, 1995): the fields are u = ũ + û and σ = σ̃ + σ̂, with ũ, σ̃ the summed
+//! infinite-medium fields of the dislocations and û, σ̂ the smooth correction that the GIMP solver
+//! carries. Before each GIMP step the correction gets its boundary data:
+//! * on the free surfaces the traction T̂ = −σ̃·n: each surface point receives the external force
+//!   −σ̃(x_s)·n · 2 l_p, with x_s the middle of its surface segment;
+//! * on the fixed boundary û = −ũ: each fixed node is driven towards −ũ at its position (a first-
+//!   order lag of `relax_ps`, so that a dislocation that appears does not jolt the boundary);
+//! * under the indenter the contact holds the total surface velocity v̂ + dũ/dt out of it, with
+//!   dũ/dt from the change of ũ at the contact nodes over the last step.
+//!
+//! After the step σ̂ is interpolated from the grid at the cores and sources (`hat_stress`). The
+//! material points' stresses are σ̂ alone: σ̃ never enters the internal forces.
+
+use nanoindent_core::{Sym2, Vec2};
+use nanoindent_dd::Dislocations;
+use nanoindent_dd::dynamics::State;
+use nanoindent_gimp::Solver;
+use nanoindent_gimp::points::{SURFACE_BOTTOM, SURFACE_LEFT, SURFACE_RIGHT, SURFACE_TOP};
+use rayon::prelude::*;
+use std::collections::BTreeMap;
+
+/// Boundary data of the correction problem, kept from step to step.
+#[derive(Clone, Debug)]
+pub struct Superposition {
+    /// Which point edges are free surfaces (bits of `nanoindent_gimp::points`).
+    pub free_edges: u8,
+    /// Time constant with which the fixed nodes follow −ũ, ps.
+    pub relax_ps: f64,
+    /// Fixed free-kind nodes and the displacement applied to each so far (Å).
+    fixed: Vec<(u32, Vec2)>,
+    /// ũ at the contact nodes of the last step.
+    contact_u: BTreeMap<u32, Vec2>,
+    scratch_nodes: Vec<usize>,
+    forces: Vec<(u32, Vec2)>,
+}
+
+impl Superposition {
+    /// Boundary data for `solver`, whose points' `surface` flags mark the edges of the
+    /// workpiece; `free_edges` says which of those edges are free surfaces.
+    pub fn new(solver: &Solver, free_edges: u8) -> Self {
+        let g = &solver.grid;
+        let fixed = (0..g.node_count())
+            .filter(|&n| g.fixed[n] && g.kind[n] == nanoindent_gimp::NodeKind::Free)
+            .map(|n| (n as u32, Vec2::ZERO))
+            .collect();
+        Superposition {
+            free_edges,
+            relax_ps: 0.5,
+            fixed,
+            contact_u: BTreeMap::new(),
+            scratch_nodes: Vec::new(),
+            forces: Vec::new(),
+        }
+    }
+
+    /// Sets the boundary data for the coming GIMP step of `dt` ps: surface forces on the points,
+    /// prescribed velocities of the fixed nodes, and (when `contact_zone` gives the rectangle in
+    /// which nodes may touch the indenter) the contact velocity offsets.
+    pub fn apply(&mut self, solver: &mut Solver, dd: &Dislocations, dt: f64, contact_zone: Option<(Vec2, Vec2)>) {
+        let has_field = dd.list.iter().any(|d| d.state != State::Md);
+        // free-surface tractions
+        let pts = &solver.points;
+        let free = self.free_edges;
+        self.forces.clear();
+        self.forces.extend((0..pts.len()).filter(|&p| pts.surface[p] & free != 0).map(|p| (p as u32, Vec2::ZERO)));
+        if has_field {
+            self.forces.par_iter_mut().with_min_len(64).for_each(|(p, f)| {
+                let p = *p as usize;
+                let (x, l, edges) = (pts.x[p], pts.half_width[p], pts.surface[p] & free);
+                for (bit, n) in [
+                    (SURFACE_LEFT, Vec2::NEG_X),
+                    (SURFACE_RIGHT, Vec2::X),
+                    (SURFACE_BOTTOM, Vec2::NEG_Y),
+                    (SURFACE_TOP, Vec2::Y),
+                ] {
+                    if edges & bit != 0 {
+                        let sigma = dd.tilde_stress(x + n * l, None);
+                        *f -= sigma.dot(n) * (2.0 * l);
+                    }
+                }
+            });
+        }
+        let pts = &mut solver.points;
+        pts.external_force.iter_mut().for_each(|f| *f = Vec2::ZERO);
+        for &(p, f) in &self.forces {
+            pts.external_force[p as usize] = f;
+        }
+        // fixed boundary: û → −ũ
+        let g = &mut solver.grid;
+        let rate = 1.0 / self.relax_ps.max(dt);
+        let targets: Vec<Vec2> = self
+            .fixed
+            .par_iter()
+            .map(|&(n, _)| if has_field { -dd.tilde_displacement(g.node_position(n as usize)) } else { Vec2::ZERO })
+            .collect();
+        for ((n, applied), target) in self.fixed.iter_mut().zip(targets) {
+            let v = (target - *applied) * rate;
+            g.fixed_velocity[*n as usize] = v;
+            *applied += v * dt;
+        }
+        // the dislocations' own surface velocity under the indenter
+        solver.contact_velocity_offset.clear();
+        let Some((lo, hi)) = contact_zone else {
+            self.contact_u.clear();
+            return;
+        };
+        if !has_field {
+            return;
+        }
+        g.free_nodes_in(lo, hi, &mut self.scratch_nodes);
+        let now: Vec<(u32, Vec2)> =
+            self.scratch_nodes.par_iter().map(|&n| (n as u32, dd.tilde_displacement(g.node_position(n)))).collect();
+        for &(n, u) in &now {
+            if let Some(prev) = self.contact_u.get(&n) {
+                solver.contact_velocity_offset.push((n, (u - *prev) / dt));
+            }
+        }
+        self.contact_u = now.into_iter().collect();
+    }
+
+    /// The hat stress at the points where the dislocations need it (`Dislocations::query_points`),
+    /// from the grid of the last step.
+    pub fn hat_stress(&self, solver: &Solver, dd: &Dislocations, query: &mut Vec<Vec2>, out: &mut Vec<Sym2>) {
+        dd.query_points(query);
+        out.clear();
+        out.extend(query.iter().map(|&x| solver.stress_at(x)));
+    }
+}
