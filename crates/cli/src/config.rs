@@ -40,9 +40,9 @@ pub struct Config {
     /// Coupling settings (used by "coupled").
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub coupling: Option<toml::Table>,
-    /// Discrete dislocations (used by "gimp" and "coupled").
+    /// Discrete dislocations (used by "gimp").
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub dislocations: Option<toml::Table>,
+    pub dislocations: Option<DislocationsConfig>,
     /// The indenter.
     pub indenter: Indenter,
     /// Temperature and thermostat.
@@ -247,6 +247,125 @@ pub enum ContactKind {
     Potential,
 }
 
+/// `[dislocations]`: discrete dislocations in the continuum (superposition method).
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct DislocationsConfig {
+    /// Whether the dislocations take part (default true when the section is there).
+    #[serde(default = "default_true")]
+    pub enabled: bool,
+    /// Drag coefficient B, Pa·s.
+    #[serde(default = "default_drag", rename = "drag_Pa_s")]
+    pub drag_pa_s: f64,
+    /// Largest glide speed, m/s (default half the shear-wave speed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_cap_m_per_s: Option<f64>,
+    /// Opposite dislocations on one plane closer than this many Burgers vectors annihilate.
+    #[serde(default = "default_annihilation")]
+    pub annihilation_b: f64,
+    /// Point sources, placed at random on the ±60° systems.
+    #[serde(default)]
+    pub sources: SourcesConfig,
+    /// Point obstacles, placed at random.
+    #[serde(default)]
+    pub obstacles: ObstaclesConfig,
+    /// Seed of the source and obstacle positions and strengths.
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    /// Dislocations present from the start.
+    #[serde(default)]
+    pub initial: Vec<InitialDislocation>,
+}
+
+/// `[dislocations.sources]`.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SourcesConfig {
+    /// Sources per µm² of the workpiece (0: none).
+    #[serde(default)]
+    pub density_per_um2: f64,
+    /// Mean strength τ_nuc, MPa.
+    #[serde(default = "default_source_strength", rename = "strength_MPa")]
+    pub strength_mpa: f64,
+    /// Standard deviation of the strength, MPa.
+    #[serde(default, rename = "strength_sd_MPa")]
+    pub strength_sd_mpa: f64,
+    /// Nucleation time, ps.
+    #[serde(default = "default_nucleation")]
+    pub nucleation_ps: f64,
+    /// Keep sources this far from the workpiece's edges, nm.
+    #[serde(default = "default_edge")]
+    pub edge_nm: f64,
+}
+
+impl Default for SourcesConfig {
+    fn default() -> Self {
+        SourcesConfig {
+            density_per_um2: 0.0,
+            strength_mpa: default_source_strength(),
+            strength_sd_mpa: 0.0,
+            nucleation_ps: default_nucleation(),
+            edge_nm: default_edge(),
+        }
+    }
+}
+
+/// `[dislocations.obstacles]`.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObstaclesConfig {
+    /// Obstacles per µm² (0: none).
+    #[serde(default)]
+    pub density_per_um2: f64,
+    /// Strength τ_obs, MPa.
+    #[serde(default = "default_obstacle_strength", rename = "strength_MPa")]
+    pub strength_mpa: f64,
+}
+
+impl Default for ObstaclesConfig {
+    fn default() -> Self {
+        ObstaclesConfig { density_per_um2: 0.0, strength_mpa: default_obstacle_strength() }
+    }
+}
+
+/// `[[dislocations.initial]]`: one dislocation present from the start.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialDislocation {
+    /// Position from the workpiece's left edge, nm.
+    pub x_nm: f64,
+    /// Position above the workpiece's bottom, nm.
+    pub y_nm: f64,
+    /// Slip system: 0, 60 or 120 degrees.
+    pub slip_deg: f64,
+    /// +1 or −1.
+    pub sign: f64,
+    /// Held in place (feeling its force) until this time, ps.
+    #[serde(default)]
+    pub release_ps: f64,
+}
+
+fn default_true() -> bool {
+    true
+}
+fn default_drag() -> f64 {
+    1.5e-4
+}
+fn default_annihilation() -> f64 {
+    6.0
+}
+fn default_source_strength() -> f64 {
+    50.0
+}
+fn default_nucleation() -> f64 {
+    10.0
+}
+fn default_edge() -> f64 {
+    1.0
+}
+fn default_obstacle_strength() -> f64 {
+    150.0
+}
 /// `[indenter]`.
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
@@ -532,6 +651,58 @@ impl Config {
         }
         if self.method == Method::Coupled {
             bail!("method = \"coupled\": not available in this version; use method = \"md\" or \"gimp\"");
+        }
+        if let Some(d) = &self.dislocations
+            && d.enabled
+        {
+            if self.method != Method::Gimp {
+                bail!("[dislocations]: discrete dislocations need method = \"gimp\" in this version");
+            }
+            if w.sides != Sides::Free {
+                bail!(
+                    "[dislocations] with workpiece.sides = \"periodic\": the dislocation fields are those of an infinite medium and have no periodic images in this version; use workpiece.sides = \"free\""
+                );
+            }
+            positive("dislocations.drag_Pa_s", d.drag_pa_s)?;
+            positive("dislocations.annihilation_b", d.annihilation_b)?;
+            if let Some(v) = d.speed_cap_m_per_s {
+                positive("dislocations.speed_cap_m_per_s", v)?;
+            }
+            let (sr, ob) = (&d.sources, &d.obstacles);
+            for (key, v) in [
+                ("dislocations.sources.density_per_um2", sr.density_per_um2),
+                ("dislocations.obstacles.density_per_um2", ob.density_per_um2),
+                ("dislocations.sources.strength_sd_MPa", sr.strength_sd_mpa),
+                ("dislocations.sources.edge_nm", sr.edge_nm),
+            ] {
+                if !(v.is_finite() && v >= 0.0) {
+                    bail!("{key} = {v}: must be 0 or more");
+                }
+            }
+            positive("dislocations.sources.strength_MPa", sr.strength_mpa)?;
+            positive("dislocations.sources.nucleation_ps", sr.nucleation_ps)?;
+            positive("dislocations.obstacles.strength_MPa", ob.strength_mpa)?;
+            for (k, i) in d.initial.iter().enumerate() {
+                let at = format!("dislocations.initial[{k}]");
+                if ![0.0, 60.0, 120.0].contains(&i.slip_deg) {
+                    bail!("{at}.slip_deg = {}: must be 0, 60 or 120", i.slip_deg);
+                }
+                if i.sign != 1.0 && i.sign != -1.0 {
+                    bail!("{at}.sign = {}: must be 1 or -1", i.sign);
+                }
+                if !(i.x_nm > 0.0 && i.x_nm < w.width_nm && i.y_nm > 0.0 && i.y_nm < w.height_nm) {
+                    bail!(
+                        "{at}: ({}, {}) nm lies outside the workpiece ({} × {} nm)",
+                        i.x_nm,
+                        i.y_nm,
+                        w.width_nm,
+                        w.height_nm
+                    );
+                }
+                if !(i.release_ps.is_finite() && i.release_ps >= 0.0) {
+                    bail!("{at}.release_ps = {}: must be 0 or more", i.release_ps);
+                }
+            }
         }
         if self.method == Method::Gimp {
             let g = &self.gimp;

@@ -5,8 +5,14 @@
 use crate::config::{Config, SchemeKind, ShapeKind, Sides};
 use crate::model::{duration_ps, load_material, stages};
 use anyhow::{Result, anyhow, bail};
+use nanoindent_core::rng::Stream;
 use nanoindent_core::units::NM_TO_A;
-use nanoindent_core::{Motion, Shape, Vec2};
+use nanoindent_core::units::{EV_PER_A3_TO_GPA, M_PER_S_TO_A_PER_PS};
+use nanoindent_core::{Motion, Shape, Sym2, Vec2};
+use nanoindent_coupling::superposition::Superposition;
+use nanoindent_dd::dynamics::{Body, Events, Mobility};
+use nanoindent_dd::{Dislocations, Isotropic, Obstacle, Source};
+use nanoindent_gimp::points::{SURFACE_LEFT, SURFACE_RIGHT, SURFACE_TOP};
 use nanoindent_gimp::{Grid, GridShape, LinearElastic, NodeKind, Points, RigidIndenter, Scheme, Solver};
 
 /// A continuum-only indentation model.
@@ -25,6 +31,26 @@ pub struct ContinuumModel {
     pub dt_ps: f64,
     /// Layer thickness, Å.
     pub thickness_a: f64,
+    /// The discrete dislocations, when `[dislocations]` is on.
+    pub dd: Option<DdModel>,
+    /// Time at the end of the last step, ps.
+    pub time_ps: f64,
+}
+
+/// Discrete dislocations in the continuum and their superposition boundary data.
+pub struct DdModel {
+    /// The dislocations, sources and obstacles.
+    pub set: Dislocations,
+    /// Boundary data of the correction problem.
+    pub superposition: Superposition,
+    /// Drag and speed cap.
+    pub mobility: Mobility,
+    /// The workpiece rectangle and its free edges.
+    pub body: Body,
+    /// Running totals of exits, annihilations and nucleations.
+    pub totals: Events,
+    query: Vec<Vec2>,
+    hat: Vec<Sym2>,
 }
 
 /// Builds the model and a JSON description of it for `check`.
@@ -109,12 +135,16 @@ pub fn build(cfg: &Config) -> Result<(ContinuumModel, serde_json::Value)> {
         "points": solver.points.len(),
         "nodes": solver.grid.kind.iter().filter(|&&k| k == NodeKind::Free).count(),
         "levels": level_list,
+        "finest_cell_size_A": h_fine,
         "timestep_fs": dt_ps * 1e3,
         "max_timestep_fs": stable * 1e3,
         "duration_ps": duration,
         "steps": steps,
     });
+    let dd = build_dislocations(cfg, &mut solver, geo.r0_a, width, height, fixed_a)?;
     let model = ContinuumModel {
+        dd,
+        time_ps: 0.0,
         solver,
         shape,
         motion,
@@ -124,6 +154,75 @@ pub fn build(cfg: &Config) -> Result<(ContinuumModel, serde_json::Value)> {
         thickness_a: cfg.material.layer_thickness_a,
     };
     Ok((model, described))
+}
+
+/// The dislocation model of `[dislocations]`, if on: the initial dislocations, the random
+/// sources (on the ±60° systems) and obstacles, the superposition boundary data.
+fn build_dislocations(
+    cfg: &Config,
+    solver: &mut Solver,
+    r0: f64,
+    width: f64,
+    height: f64,
+    fixed_a: f64,
+) -> Result<Option<DdModel>> {
+    let Some(c) = cfg.dislocations.as_ref().filter(|c| c.enabled) else { return Ok(None) };
+    let m = solver.material;
+    let t = cfg.material.layer_thickness_a;
+    // MPa of the 3D stress to the 2D stress of one layer (eV/Å²)
+    let mpa = |x: f64| x * 1e-3 / EV_PER_A3_TO_GPA * t;
+    let mut set = Dislocations::new(Isotropic::from_stiffness(m.c11, m.c12, m.c66, r0), r0);
+    set.annihilation_a = c.annihilation_b * r0;
+    for d in &c.initial {
+        let slip = (d.slip_deg / 60.0).round() as usize;
+        let s = set.systems[slip].s;
+        // the cut (the slipped part of the plane) towards the surface the dislocation would have
+        // come from: up for the inclined systems, the nearer side for the horizontal one
+        let x = Vec2::new(d.x_nm, d.y_nm) * NM_TO_A;
+        let towards = if s.y.abs() > 1e-9 {
+            s.y
+        } else if x.x > 0.5 * width {
+            s.x
+        } else {
+            -s.x
+        };
+        set.add(x, slip, d.sign, if towards > 0.0 { -1.0 } else { 1.0 }, d.release_ps);
+    }
+    let area_um2 = width * height * 1e-8;
+    let edge = c.sources.edge_nm * NM_TO_A;
+    let (lo, hi) = (Vec2::new(edge, fixed_a + edge), Vec2::new(width - edge, height - edge));
+    let mut rng = Stream::new(c.seed, 0x5d);
+    let place = |rng: &mut Stream| lo + (hi - lo) * Vec2::new(rng.uniform(), rng.uniform());
+    if hi.x > lo.x && hi.y > lo.y {
+        for _ in 0..(c.sources.density_per_um2 * area_um2).round() as usize {
+            let x = place(&mut rng);
+            let slip = if rng.uniform() < 0.5 { 1 } else { 2 };
+            let strength = (c.sources.strength_mpa + c.sources.strength_sd_mpa * rng.normal_pair().0)
+                .max(0.1 * c.sources.strength_mpa);
+            set.sources.push(Source {
+                x,
+                slip,
+                strength: mpa(strength),
+                nucleation_ps: c.sources.nucleation_ps,
+                timer_ps: 0.0,
+            });
+        }
+        for _ in 0..(c.obstacles.density_per_um2 * area_um2).round() as usize {
+            set.obstacles.push(Obstacle { x: place(&mut rng), strength: mpa(c.obstacles.strength_mpa) });
+        }
+    }
+    solver.track_nodal_stress = true;
+    let superposition = Superposition::new(solver, SURFACE_LEFT | SURFACE_RIGHT | SURFACE_TOP);
+    let cap = c.speed_cap_m_per_s.map_or(0.5 * m.c_shear(), |v| v * M_PER_S_TO_A_PER_PS);
+    Ok(Some(DdModel {
+        set,
+        superposition,
+        mobility: Mobility { drag_pa_s: c.drag_pa_s, thickness_a: t, speed_cap_a_per_ps: cap },
+        body: Body { lo: Vec2::new(0.0, fixed_a), hi: Vec2::new(width, height), free: [true, true, false, true] },
+        totals: Events::default(),
+        query: Vec::new(),
+        hat: Vec::new(),
+    }))
 }
 
 /// The regions of levels 1 … `levels − 1` (lower-left, upper-right corner, Å): the finest one
@@ -170,8 +269,59 @@ impl ContinuumModel {
         let tip = Vec2::new(self.tip_x, self.surface_y - depth);
         let velocity = Vec2::new(0.0, -(depth - before) / self.dt_ps);
         self.solver.indenter = Some(RigidIndenter { shape: self.shape, tip, velocity });
+        if let Some(dd) = &mut self.dd {
+            // nodes that may touch the indenter: under its profile down to a little below the tip
+            let reach = depth + 4.0 * self.solver.grid.finest_h();
+            let half = match self.shape {
+                Shape::Cylinder { radius_a } => (2.0 * radius_a * reach).sqrt().min(radius_a),
+                Shape::Wedge { included_angle_deg, tip_radius_a } => {
+                    reach * (0.5 * included_angle_deg).to_radians().tan() + tip_radius_a
+                }
+            };
+            let zone =
+                (Vec2::new(self.tip_x - half, tip.y - reach), Vec2::new(self.tip_x + half, self.surface_y + reach));
+            dd.superposition.apply(&mut self.solver, &dd.set, self.dt_ps, Some(zone));
+        }
         self.solver.step(self.dt_ps);
+        if let Some(dd) = &mut self.dd {
+            dd.superposition.hat_stress(&self.solver, &dd.set, &mut dd.query, &mut dd.hat);
+            let e = dd.set.step(self.time_ps, self.dt_ps, &dd.hat, &dd.mobility, &dd.body);
+            dd.totals.exits += e.exits;
+            dd.totals.annihilations += e.annihilations;
+            dd.totals.nucleations += e.nucleations;
+        }
+        self.time_ps += self.dt_ps;
         (depth, self.solver.indenter_force)
+    }
+
+    /// Writes the dislocations as a `.vtu` file of points: sign, slip angle (degrees), state
+    /// (0 in the continuum, 1 exited, 2 in MD) and glide force (N/m).
+    pub fn write_dislocations(&self, path: &std::path::Path) -> std::io::Result<()> {
+        use nanoindent_io::vtk::{Field, write_vtu};
+        let Some(dd) = &self.dd else { return Ok(()) };
+        let l = &dd.set.list;
+        let xy: Vec<[f64; 2]> = l.iter().map(|d| [d.x.x, d.x.y]).collect();
+        let sign: Vec<f64> = l.iter().map(|d| d.sign).collect();
+        let slip: Vec<f64> = l.iter().map(|d| dd.set.systems[d.slip].angle_deg).collect();
+        let state: Vec<f64> = l
+            .iter()
+            .map(|d| match d.state {
+                nanoindent_dd::State::Dd => 0.0,
+                nanoindent_dd::State::Exited => 1.0,
+                nanoindent_dd::State::Md => 2.0,
+            })
+            .collect();
+        let force: Vec<f64> = l.iter().map(|d| d.glide_force * nanoindent_core::units::EV_PER_A2_TO_N_PER_M).collect();
+        write_vtu(
+            path,
+            &xy,
+            &[
+                Field { name: "sign", components: 1, values: &sign },
+                Field { name: "slip_deg", components: 1, values: &slip },
+                Field { name: "state", components: 1, values: &state },
+                Field { name: "glide_force_N_per_m", components: 1, values: &force },
+            ],
+        )
     }
 
     /// Writes the material points as a `.vtu` file: velocity (Å/ps), stress of the layer

@@ -154,20 +154,22 @@ fn a_continuum_run_writes_paraview_files_and_an_elastic_curve() {
     std::fs::remove_dir_all(&out).ok();
 }
 
+/// Runs `cfg` with `--set` overrides into `out` and returns its summary.
+fn run_summary(cfg: &std::path::Path, out: &std::path::Path, sets: &[&str]) -> serde_json::Value {
+    let mut cmd = bin();
+    cmd.arg("run").arg(cfg).arg("--out").arg(out);
+    for s in sets {
+        cmd.arg("--set").arg(s);
+    }
+    let o = cmd.output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap()
+}
+
 #[test]
 fn a_refined_continuum_splits_its_points_and_loads_like_the_uniform_one() {
     let cfg = root().join("tests/config/good/gimp_continuum.toml");
-    let max_load = |out: &std::path::Path, sets: &[&str]| -> f64 {
-        let mut cmd = bin();
-        cmd.arg("run").arg(&cfg).arg("--out").arg(out);
-        for s in sets {
-            cmd.arg("--set").arg(s);
-        }
-        let o = cmd.output().unwrap();
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let s: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
-        s["max_load_nN"].as_f64().unwrap()
-    };
+    let max_load = |out: &std::path::Path, sets: &[&str]| run_summary(&cfg, out, sets)["max_load_nN"].as_f64().unwrap();
     let (uniform, refined) = (tmp("gimp-uniform"), tmp("gimp-refined"));
     let p1 = max_load(&uniform, &[]);
     // three levels: cells of 9.8, 4.9 and 2.45 Å, the finest around the contact
@@ -183,6 +185,35 @@ fn a_refined_continuum_splits_its_points_and_loads_like_the_uniform_one() {
     assert!(levels.contains("0") && levels.contains("1") && levels.contains("2"), "{levels:?}");
     std::fs::remove_dir_all(&uniform).ok();
     std::fs::remove_dir_all(&refined).ok();
+}
+
+#[test]
+fn a_discrete_dislocation_indentation_shows_load_drops_and_a_residual_depth() {
+    let cfg = root().join("scenarios/dd_continuum_indent.toml");
+    let summary = |out: &std::path::Path, sets: &[&str]| run_summary(&cfg, out, sets);
+    let (plastic, elastic) = (tmp("dd-on"), tmp("dd-off"));
+    let p = summary(&plastic, &[]);
+    let e = summary(&elastic, &["dislocations.enabled=false"]);
+    let d = &p["dislocations"];
+    assert!(d["nucleations"].as_u64().unwrap() > 10, "{d}");
+    assert!(d["exits"].as_u64().unwrap() > 0, "{d}");
+    // plastic: a load drop, and the indenter leaves the surface before depth 0
+    assert!(!p["first_load_drop"].is_null(), "{p}");
+    let residual = p["residual_depth_A"].as_f64().unwrap();
+    assert!(residual > 1.0, "residual depth {residual} Å");
+    // elastic (the same run without dislocations): no drop before the plastic run's, and the
+    // surface springs back
+    let drop_p = p["first_load_drop"]["depth_A"].as_f64().unwrap();
+    let drop_e = e["first_load_drop"]["depth_A"].as_f64().unwrap_or(f64::INFINITY);
+    assert!(drop_e > drop_p, "elastic drop at {drop_e} Å, plastic at {drop_p} Å");
+    let back = e["residual_depth_A"].as_f64().unwrap_or(0.0);
+    assert!(back < 0.5 * residual, "elastic residual {back} Å");
+    let csv = std::fs::read_to_string(plastic.join("dislocations.csv")).unwrap();
+    assert!(csv.starts_with("time_ps,id,x_A,y_A,slip_deg,sign,state,glide_force_N_per_m\n"));
+    assert!(csv.contains(",exited,"));
+    assert!(plastic.join("dislocations.pvd").exists());
+    std::fs::remove_dir_all(&plastic).ok();
+    std::fs::remove_dir_all(&elastic).ok();
 }
 
 #[test]

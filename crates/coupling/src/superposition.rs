@@ -4,10 +4,13 @@
 //! carries. Before each GIMP step the correction gets its boundary data:
 //! * on the free surfaces the traction T̂ = −σ̃·n: each surface point receives the external force
 //!   −σ̃(x_s)·n · 2 l_p, with x_s the middle of its surface segment;
-//! * on the fixed boundary û = −ũ: each fixed node is driven towards −ũ at its position (a first-
-//!   order lag of `relax_ps`, so that a dislocation that appears does not jolt the boundary);
+//! * on the fixed boundary û = −ũ: each fixed node that carries material is driven towards −ũ at
+//!   its position (a first-order lag of `relax_ps`, so that a dislocation that appears does not
+//!   jolt the boundary; the targets are refreshed every `boundary_every` steps, as ũ changes
+//!   slowly that far from the dislocations);
 //! * under the indenter the contact holds the total surface velocity v̂ + dũ/dt out of it, with
-//!   dũ/dt from the change of ũ at the contact nodes over the last step.
+//!   dũ/dt the rate at which the contact nodes follow ũ (the same lag `relax_ps`, so that a
+//!   nucleated dipole moves the surface over that time rather than in one step).
 //!
 //! After the step σ̂ is interpolated from the grid at the cores and sources (`hat_stress`). The
 //! material points' stresses are σ̂ alone: σ̃ never enters the internal forces.
@@ -29,10 +32,16 @@ pub struct Superposition {
     pub relax_ps: f64,
     /// Fixed free-kind nodes and the displacement applied to each so far (Å).
     fixed: Vec<(u32, Vec2)>,
-    /// ũ at the contact nodes of the last step.
+    /// The part of ũ at each contact node already passed to the contact.
     contact_u: BTreeMap<u32, Vec2>,
     scratch_nodes: Vec<usize>,
     forces: Vec<(u32, Vec2)>,
+    sources: Vec<(Vec2, Vec2, f64)>,
+    /// −ũ at the fixed nodes, refreshed every `boundary_every` steps.
+    targets: Vec<Vec2>,
+    /// Steps between refreshes of the fixed-boundary targets (ũ there changes slowly).
+    pub boundary_every: usize,
+    steps: usize,
 }
 
 impl Superposition {
@@ -51,6 +60,10 @@ impl Superposition {
             contact_u: BTreeMap::new(),
             scratch_nodes: Vec::new(),
             forces: Vec::new(),
+            sources: Vec::new(),
+            targets: Vec::new(),
+            boundary_every: 10,
+            steps: 0,
         }
     }
 
@@ -59,6 +72,8 @@ impl Superposition {
     /// which nodes may touch the indenter) the contact velocity offsets.
     pub fn apply(&mut self, solver: &mut Solver, dd: &Dislocations, dt: f64, contact_zone: Option<(Vec2, Vec2)>) {
         let has_field = dd.list.iter().any(|d| d.state != State::Md);
+        dd.field_sources(&mut self.sources);
+        let sources = &self.sources;
         // free-surface tractions
         let pts = &solver.points;
         let free = self.free_edges;
@@ -75,7 +90,7 @@ impl Superposition {
                     (SURFACE_TOP, Vec2::Y),
                 ] {
                     if edges & bit != 0 {
-                        let sigma = dd.tilde_stress(x + n * l, None);
+                        let sigma = dd.tilde_stress_of(sources, x + n * l);
                         *f -= sigma.dot(n) * (2.0 * l);
                     }
                 }
@@ -89,12 +104,19 @@ impl Superposition {
         // fixed boundary: û → −ũ
         let g = &mut solver.grid;
         let rate = 1.0 / self.relax_ps.max(dt);
-        let targets: Vec<Vec2> = self
-            .fixed
-            .par_iter()
-            .map(|&(n, _)| if has_field { -dd.tilde_displacement(g.node_position(n as usize)) } else { Vec2::ZERO })
-            .collect();
-        for ((n, applied), target) in self.fixed.iter_mut().zip(targets) {
+        if self.steps.is_multiple_of(self.boundary_every.max(1)) || self.targets.len() != self.fixed.len() {
+            // only the nodes that carry material matter
+            self.targets = self
+                .fixed
+                .par_iter()
+                .map(|&(n, _)| {
+                    let n = n as usize;
+                    if has_field && g.mass[n] > 0.0 { -dd.tilde_displacement(g.node_position(n)) } else { Vec2::ZERO }
+                })
+                .collect();
+        }
+        self.steps += 1;
+        for ((n, applied), &target) in self.fixed.iter_mut().zip(&self.targets) {
             let v = (target - *applied) * rate;
             g.fixed_velocity[*n as usize] = v;
             *applied += v * dt;
@@ -111,12 +133,16 @@ impl Superposition {
         g.free_nodes_in(lo, hi, &mut self.scratch_nodes);
         let now: Vec<(u32, Vec2)> =
             self.scratch_nodes.par_iter().map(|&n| (n as u32, dd.tilde_displacement(g.node_position(n)))).collect();
+        // each contact node's share of ũ follows ũ with the lag `relax_ps`; a node new to the
+        // zone starts with all of it
+        let mut followed = BTreeMap::new();
         for &(n, u) in &now {
-            if let Some(prev) = self.contact_u.get(&n) {
-                solver.contact_velocity_offset.push((n, (u - *prev) / dt));
-            }
+            let applied = self.contact_u.get(&n).copied().unwrap_or(u);
+            let v = (u - applied) * rate;
+            solver.contact_velocity_offset.push((n, v));
+            followed.insert(n, applied + v * dt);
         }
-        self.contact_u = now.into_iter().collect();
+        self.contact_u = followed;
     }
 
     /// The hat stress at the points where the dislocations need it (`Dislocations::query_points`),

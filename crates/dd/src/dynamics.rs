@@ -203,6 +203,26 @@ impl Dislocations {
         s
     }
 
+    /// The cores, slip directions and signed Burgers magnitudes of the dislocations with a
+    /// field, for evaluating `tilde_stress_of` at many points.
+    pub fn field_sources(&self, out: &mut Vec<(Vec2, Vec2, f64)>) {
+        out.clear();
+        out.extend(self.list.iter().filter(|d| d.state != State::Md).map(|d| {
+            let (dir, b) = self.frame(d);
+            (d.x, dir, b)
+        }));
+    }
+
+    /// The summed stress at `x` of the `field_sources`, eV/Å².
+    #[inline]
+    pub fn tilde_stress_of(&self, sources: &[(Vec2, Vec2, f64)], x: Vec2) -> Sym2 {
+        let mut s = Sym2::ZERO;
+        for &(core, dir, b) in sources {
+            s += self.medium.stress(core, dir, b, x);
+        }
+        s
+    }
+
     /// The summed infinite-medium displacement at `x`, Å.
     pub fn tilde_displacement(&self, x: Vec2) -> Vec2 {
         self.list

@@ -19,6 +19,14 @@ impl CsvWriter {
         Ok(CsvWriter { out, columns: columns.len() })
     }
 
+    /// Appends one row of already formatted fields (numbers and names, no commas inside); the
+    /// row must have one value per column.
+    pub fn row_mixed(&mut self, values: &[String]) -> std::io::Result<()> {
+        assert_eq!(values.len(), self.columns, "a CSV row must have one value per column");
+        self.out.write_all(values.join(",").as_bytes())?;
+        self.out.write_all(b"\n")
+    }
+
     /// Appends one row of numbers (full precision, shortest round-trip form); the row must have
     /// one value per column.
     pub fn row(&mut self, values: &[f64]) -> std::io::Result<()> {

@@ -16,6 +16,76 @@ pub enum Bench {
     /// MUSL steps of a periodic elastic block of material points (4 per cell), on one grid level
     /// or on nested levels refined towards the centre.
     Gimp(GimpArgs),
+    /// The cost of the dislocation part of a step (superposition boundary data, hat stress at
+    /// the cores, glide) against the GIMP step, on a free block with dislocations scattered in it.
+    Dd(DdArgs),
+}
+
+/// Arguments of `bench dd`.
+#[derive(clap::Args, Debug)]
+pub struct DdArgs {
+    /// Cells of 2 r0 along x and y (4 points per cell).
+    #[arg(long, default_value_t = 160)]
+    pub cells: usize,
+    /// Dislocations.
+    #[arg(long, default_value_t = 200)]
+    pub dislocations: usize,
+    /// Steps to time.
+    #[arg(long, default_value_t = 100)]
+    pub steps: u64,
+}
+
+/// DD benchmark: prints points, dislocations, seconds of GIMP and of DD, and their ratio.
+fn run_dd(a: DdArgs) -> Result<()> {
+    use nanoindent_coupling::superposition::Superposition;
+    use nanoindent_dd::dynamics::{Body, Mobility};
+    use nanoindent_dd::{Dislocations, Isotropic};
+    use nanoindent_gimp::points::{SURFACE_LEFT, SURFACE_RIGHT, SURFACE_TOP};
+    use nanoindent_gimp::{Grid, Points, Solver};
+    let (m, r0) = builtin_continuum()?;
+    let (h, n) = (2.0 * r0, a.cells);
+    let size = n as f64 * h;
+    let mut grid = Grid::new(Vec2::splat(-2.0 * h), h, n + 5, n + 5, [false, false]);
+    grid.fix_where(|x| x.y <= 0.0);
+    let mut s = Solver::new(grid, Points::fill_rectangle(Vec2::ZERO, Vec2::splat(size), h, 2, m.density), m);
+    s.track_nodal_stress = true;
+    let mut dd = Dislocations::new(Isotropic::from_stiffness(m.c11, m.c12, m.c66, r0), r0);
+    let mut rng = nanoindent_core::rng::Stream::new(1, 7);
+    for k in 0..a.dislocations {
+        let x = Vec2::new(0.1 + 0.8 * rng.uniform(), 0.1 + 0.8 * rng.uniform()) * size;
+        dd.add(x, 1 + k % 2, if rng.uniform() < 0.5 { 1.0 } else { -1.0 }, 1.0, 0.0);
+    }
+    let mut sup = Superposition::new(&s, SURFACE_LEFT | SURFACE_RIGHT | SURFACE_TOP);
+    let mobility = Mobility { drag_pa_s: 1.5e-4, thickness_a: 2.0871, speed_cap_a_per_ps: 0.5 * m.c_shear() };
+    let body = Body { lo: Vec2::ZERO, hi: Vec2::splat(size), free: [true, true, false, true] };
+    let dt = 0.2 * s.stable_dt();
+    let (mut query, mut hat) = (Vec::new(), Vec::new());
+    let (mut t_gimp, mut t_dd) = (0.0, 0.0);
+    let zone = Some((Vec2::new(0.45 * size, 0.95 * size), Vec2::new(0.55 * size, size + h)));
+    for k in 0..a.steps {
+        let t0 = Instant::now();
+        sup.apply(&mut s, &dd, dt, zone);
+        let t1 = Instant::now();
+        s.step(dt);
+        let t2 = Instant::now();
+        sup.hat_stress(&s, &dd, &mut query, &mut hat);
+        dd.step(k as f64 * dt, dt, &hat, &mobility, &body);
+        let t3 = Instant::now();
+        t_gimp += (t2 - t1).as_secs_f64();
+        t_dd += (t1 - t0).as_secs_f64() + (t3 - t2).as_secs_f64();
+    }
+    let out = serde_json::json!({
+        "points": s.points.len(),
+        "dislocations": a.dislocations,
+        "surface_points": s.points.surface.iter().filter(|&&f| f & (SURFACE_LEFT | SURFACE_RIGHT | SURFACE_TOP) != 0).count(),
+        "steps": a.steps,
+        "gimp_s": t_gimp,
+        "dd_s": t_dd,
+        "dd_over_gimp": t_dd / t_gimp,
+        "threads": rayon::current_num_threads(),
+    });
+    println!("{}", serde_json::to_string(&out)?);
+    Ok(())
 }
 
 /// Arguments of `bench gimp`.
@@ -32,18 +102,25 @@ pub struct GimpArgs {
     pub levels: usize,
 }
 
-/// MUSL benchmark: prints points, steps, seconds, point_updates_per_s.
-fn run_gimp(a: GimpArgs) -> Result<()> {
-    use nanoindent_gimp::{Grid, GridShape, LinearElastic, Points, Solver};
+/// The continuum of the built-in Cu lattice (its Cauchy–Born constants and density) and its
+/// lattice spacing r0 (Å).
+fn builtin_continuum() -> Result<(nanoindent_gimp::LinearElastic, f64)> {
     let eam = Eam::load(nanoindent_md::eam::BUILTIN_ZJW04)?;
     let lat = lattice_properties(&eam);
-    let material = LinearElastic {
+    let m = nanoindent_gimp::LinearElastic {
         c11: lat.c11,
         c12: lat.c12,
         c66: lat.c66,
         density: eam.mass_amu / lat.lattice().area_per_atom(),
     };
-    let h = 2.0 * lat.r0_a;
+    Ok((m, lat.r0_a))
+}
+
+/// MUSL benchmark: prints points, steps, seconds, point_updates_per_s.
+fn run_gimp(a: GimpArgs) -> Result<()> {
+    use nanoindent_gimp::{Grid, GridShape, Points, Solver};
+    let (material, r0) = builtin_continuum()?;
+    let h = 2.0 * r0;
     let n = a.cells;
     if a.levels == 0 || n < 4 << a.levels {
         bail!("bench gimp: need at least one level and at least 4 × 2^levels cells");
@@ -116,6 +193,7 @@ pub fn run(b: Bench) -> Result<()> {
     let a = match b {
         Bench::Md(a) => a,
         Bench::Gimp(g) => return run_gimp(g),
+        Bench::Dd(d) => return run_dd(d),
     };
     if a.ny % 2 != 0 || a.nx == 0 || a.ny == 0 {
         bail!(

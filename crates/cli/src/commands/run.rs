@@ -364,7 +364,7 @@ fn run_continuum(cfg: Config, out: Option<&Path>) -> Result<()> {
         env!("CARGO_PKG_VERSION"),
         described["points"],
         described["nodes"],
-        described["cell_size_A"].as_f64().unwrap_or(0.0),
+        described["finest_cell_size_A"].as_f64().unwrap_or(0.0),
         model.dt_ps * 1e3,
         dir.display()
     ))?;
@@ -387,6 +387,51 @@ fn run_continuum(cfg: Config, out: Option<&Path>) -> Result<()> {
             Ok(())
         };
     write_frame(&model, 0, &mut frames)?;
+    let mut dd_csv = match model.dd {
+        Some(_) => Some(CsvWriter::create(
+            &dir.join("dislocations.csv"),
+            &["time_ps", "id", "x_A", "y_A", "slip_deg", "sign", "state", "glide_force_N_per_m"],
+        )?),
+        None => None,
+    };
+    let mut dd_frames: Vec<(f64, String)> = Vec::new();
+    // dislocations: CSV rows at every output step, a ParaView frame with every points frame
+    let mut write_dd = |model: &crate::continuum::ContinuumModel,
+                        step: u64,
+                        frame: bool,
+                        frames: &mut Vec<(f64, String)>|
+     -> Result<()> {
+        if let (Some(dd), Some(csv)) = (&model.dd, dd_csv.as_mut()) {
+            let time = step as f64 * dt;
+            for d in &dd.set.list {
+                let f = d.glide_force * nanoindent_core::units::EV_PER_A2_TO_N_PER_M;
+                csv.row_mixed(&[
+                    format!("{time}"),
+                    d.id.to_string(),
+                    format!("{}", d.x.x),
+                    format!("{}", d.x.y),
+                    format!("{}", dd.set.systems[d.slip].angle_deg),
+                    format!("{}", d.sign),
+                    d.state.name().to_string(),
+                    format!("{f}"),
+                ])?;
+            }
+            csv.flush()?;
+            if !frame {
+                return Ok(());
+            }
+            let name = format!("dislocations_{step:06}.vtu");
+            model.write_dislocations(&dir.join(&name))?;
+            frames.push((time, name));
+            nanoindent_io::write_atomic(
+                &dir.join("dislocations.pvd"),
+                nanoindent_io::vtk::pvd_text(frames).as_bytes(),
+            )?;
+        }
+        Ok(())
+    };
+    write_dd(&model, 0, true, &mut dd_frames)?;
+    let mut residual_depth: Option<f64> = None;
     let mut progress = Progress::new(steps, tty);
     let mut mean = MeanLoad::default();
     let mut curve: Vec<(f64, f64)> = Vec::new();
@@ -405,9 +450,21 @@ fn run_continuum(cfg: Config, out: Option<&Path>) -> Result<()> {
             load_csv.flush()?;
             thermo.flush()?;
             curve.push((depth, mean_nn));
-            progress.update(s, format!("t {time:.2} ps  depth {depth:.2} Å  load {mean_nn:.2} nN"));
+            // unloading: the depth at which the indenter has lost contact
+            let peak = curve.iter().map(|c| c.1).fold(0.0, f64::max);
+            if residual_depth.is_none() && model.motion.velocity() < 0.0 && mean_nn <= 0.01 * peak {
+                residual_depth = Some(depth);
+            }
+            let extra = model.dd.as_ref().map_or(String::new(), |dd| {
+                format!("  dislocations {}", dd.set.list.iter().filter(|d| d.state == nanoindent_dd::State::Dd).count())
+            });
+            progress.update(s, format!("t {time:.2} ps  depth {depth:.2} Å  load {mean_nn:.2} nN{extra}"));
         }
-        if (dump_every > 0 && s % dump_every == 0) || s == steps {
+        let frame = (dump_every > 0 && s % dump_every == 0) || s == steps;
+        if s % every == 0 || s == steps {
+            write_dd(&model, s, frame, &mut dd_frames)?;
+        }
+        if frame {
             write_frame(&model, s, &mut frames)?;
         }
     }
@@ -423,6 +480,16 @@ fn run_continuum(cfg: Config, out: Option<&Path>) -> Result<()> {
         "depth_at_max_load_A": depth_at_max,
         "first_load_drop": drop.map(|k| serde_json::json!({"depth_A": curve[k].0, "load_nN": curve[k].1})),
         "final_depth_A": model.motion.depth_a,
+        "residual_depth_A": residual_depth,
+        "dislocations": model.dd.as_ref().map(|dd| serde_json::json!({
+            "in_continuum": dd.set.list.iter().filter(|d| d.state == nanoindent_dd::State::Dd).count(),
+            "exited": dd.set.list.iter().filter(|d| d.state == nanoindent_dd::State::Exited).count(),
+            "nucleations": dd.totals.nucleations,
+            "annihilations": dd.totals.annihilations,
+            "exits": dd.totals.exits,
+            "sources": dd.set.sources.len(),
+            "obstacles": dd.set.obstacles.len(),
+        })),
         "point_updates_per_s": model.solver.points.len() as f64 * steps as f64 / loop_s,
         "wall_time_s": wall.elapsed().as_secs_f64(),
         "threads": rayon::current_num_threads(),
