@@ -43,8 +43,9 @@ pub struct Config {
     /// Discrete dislocations (used by "gimp").
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dislocations: Option<DislocationsConfig>,
-    /// The indenter.
-    pub indenter: Indenter,
+    /// The indenter (none: a relaxation or glide study, whose length `run.duration_ps` sets).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub indenter: Option<Indenter>,
     /// Temperature and thermostat.
     #[serde(default)]
     pub temperature: Temperature,
@@ -611,6 +612,90 @@ impl Config {
         toml::to_string(self).expect("the configuration serialises")
     }
 
+    /// The checks of `[indenter]` (`fixed`: height of the fixed bottom layer, nm).
+    fn validate_indenter(&self, ind: &Indenter, fixed: f64) -> Result<()> {
+        let positive = |key: &str, v: f64| -> Result<()> {
+            if !(v.is_finite() && v > 0.0) {
+                bail!("{key} = {v}: must be a positive number");
+            }
+            Ok(())
+        };
+        let w = &self.workpiece;
+        match ind.shape {
+            ShapeKind::Cylinder => {
+                let r =
+                    ind.radius_nm.ok_or_else(|| anyhow!("indenter.radius_nm is required for shape = \"cylinder\""))?;
+                positive("indenter.radius_nm", r)?;
+                if 2.0 * r >= w.width_nm {
+                    bail!(
+                        "indenter.radius_nm = {r}: the indenter (2R = {} nm) is wider than the workpiece (workpiece.width_nm = {})",
+                        2.0 * r,
+                        w.width_nm
+                    );
+                }
+            }
+            ShapeKind::Wedge => {
+                let a = ind.included_angle_deg;
+                if !(a > 0.0 && a < 180.0) {
+                    bail!("indenter.included_angle_deg = {a}: must be between 0 and 180 degrees");
+                }
+                if !(ind.tip_radius_nm.is_finite() && ind.tip_radius_nm >= 0.0) {
+                    bail!("indenter.tip_radius_nm = {}: must be 0 or more", ind.tip_radius_nm);
+                }
+            }
+        }
+        if let Some(x) = ind.x_nm
+            && !(x > 0.0 && x < w.width_nm)
+        {
+            bail!("indenter.x_nm = {x}: must lie inside the workpiece (0 to {} nm)", w.width_nm);
+        }
+        if ind.contact == ContactKind::Potential {
+            positive("indenter.stiffness_eV_per_A3", ind.stiffness_ev_per_a3)?;
+            if !(ind.exponent.is_finite() && ind.exponent >= 2.0) {
+                bail!("indenter.exponent = {}: must be at least 2 (2 or 3 in the literature)", ind.exponent);
+            }
+        }
+        if ind.stages.is_empty() && self.run.duration_ps.is_none() {
+            bail!("indenter.stages is empty and run.duration_ps is not set: nothing says how long to run");
+        }
+        let mut depth = 0.0;
+        for (k, s) in ind.stages.iter().enumerate() {
+            let key = format!("indenter.stages[{k}]");
+            if !s.velocity_m_per_s.is_finite() {
+                bail!("{key}.velocity_m_per_s = {}: must be a number", s.velocity_m_per_s);
+            }
+            match (s.to_depth_nm, s.duration_ps) {
+                (Some(_), Some(_)) | (None, None) => {
+                    bail!("{key}: give exactly one of to_depth_nm and duration_ps")
+                }
+                (Some(d), None) => {
+                    if !d.is_finite() || d < 0.0 {
+                        bail!("{key}.to_depth_nm = {d}: must be 0 or more");
+                    }
+                    let need = d - depth;
+                    if need != 0.0 && need * s.velocity_m_per_s <= 0.0 {
+                        bail!(
+                            "{key}: velocity_m_per_s = {} never reaches to_depth_nm = {d} from {depth} nm (positive velocities load, negative ones unload)",
+                            s.velocity_m_per_s
+                        );
+                    }
+                    if d >= w.height_nm - fixed {
+                        bail!(
+                            "{key}.to_depth_nm = {d}: deeper than the mobile part of the workpiece ({} nm)",
+                            w.height_nm - fixed
+                        );
+                    }
+                    depth = d;
+                }
+                (None, Some(t)) => {
+                    positive(&format!("{key}.duration_ps"), t)?;
+                    depth += s.velocity_m_per_s * 1e-3 * t;
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Checks values that parse but cannot be simulated. `r_cut_a` is the potential's cutoff and
     /// `max_timestep_fs` the largest stable time step of the material.
     pub fn validate(&self, r_cut_a: f64, max_timestep_fs: f64) -> Result<()> {
@@ -728,78 +813,12 @@ impl Config {
                 positive("gimp.cell_size_A", h)?;
             }
         }
-        let ind = &self.indenter;
-        match ind.shape {
-            ShapeKind::Cylinder => {
-                let r =
-                    ind.radius_nm.ok_or_else(|| anyhow!("indenter.radius_nm is required for shape = \"cylinder\""))?;
-                positive("indenter.radius_nm", r)?;
-                if 2.0 * r >= w.width_nm {
-                    bail!(
-                        "indenter.radius_nm = {r}: the indenter (2R = {} nm) is wider than the workpiece (workpiece.width_nm = {})",
-                        2.0 * r,
-                        w.width_nm
-                    );
-                }
+        match &self.indenter {
+            Some(ind) => self.validate_indenter(ind, fixed)?,
+            None if self.run.duration_ps.is_none() => {
+                bail!("there is no [indenter] and run.duration_ps is not set: nothing says how long to run")
             }
-            ShapeKind::Wedge => {
-                let a = ind.included_angle_deg;
-                if !(a > 0.0 && a < 180.0) {
-                    bail!("indenter.included_angle_deg = {a}: must be between 0 and 180 degrees");
-                }
-                if !(ind.tip_radius_nm.is_finite() && ind.tip_radius_nm >= 0.0) {
-                    bail!("indenter.tip_radius_nm = {}: must be 0 or more", ind.tip_radius_nm);
-                }
-            }
-        }
-        if let Some(x) = ind.x_nm
-            && !(x > 0.0 && x < w.width_nm)
-        {
-            bail!("indenter.x_nm = {x}: must lie inside the workpiece (0 to {} nm)", w.width_nm);
-        }
-        if ind.contact == ContactKind::Potential {
-            positive("indenter.stiffness_eV_per_A3", ind.stiffness_ev_per_a3)?;
-            if !(ind.exponent.is_finite() && ind.exponent >= 2.0) {
-                bail!("indenter.exponent = {}: must be at least 2 (2 or 3 in the literature)", ind.exponent);
-            }
-        }
-        if ind.stages.is_empty() && self.run.duration_ps.is_none() {
-            bail!("indenter.stages is empty and run.duration_ps is not set: nothing says how long to run");
-        }
-        let mut depth = 0.0;
-        for (k, s) in ind.stages.iter().enumerate() {
-            let key = format!("indenter.stages[{k}]");
-            if !s.velocity_m_per_s.is_finite() {
-                bail!("{key}.velocity_m_per_s = {}: must be a number", s.velocity_m_per_s);
-            }
-            match (s.to_depth_nm, s.duration_ps) {
-                (Some(_), Some(_)) | (None, None) => {
-                    bail!("{key}: give exactly one of to_depth_nm and duration_ps")
-                }
-                (Some(d), None) => {
-                    if !d.is_finite() || d < 0.0 {
-                        bail!("{key}.to_depth_nm = {d}: must be 0 or more");
-                    }
-                    let need = d - depth;
-                    if need != 0.0 && need * s.velocity_m_per_s <= 0.0 {
-                        bail!(
-                            "{key}: velocity_m_per_s = {} never reaches to_depth_nm = {d} from {depth} nm (positive velocities load, negative ones unload)",
-                            s.velocity_m_per_s
-                        );
-                    }
-                    if d >= w.height_nm - fixed {
-                        bail!(
-                            "{key}.to_depth_nm = {d}: deeper than the mobile part of the workpiece ({} nm)",
-                            w.height_nm - fixed
-                        );
-                    }
-                    depth = d;
-                }
-                (None, Some(t)) => {
-                    positive(&format!("{key}.duration_ps"), t)?;
-                    depth += s.velocity_m_per_s * 1e-3 * t;
-                }
-            }
+            None => {}
         }
         if let Some(t) = self.run.duration_ps {
             positive("run.duration_ps", t)?;

@@ -2,7 +2,7 @@
 //! background grid, the bottom nodes fixed, the top free, the same indenter and stages as the MD
 //! model, with rigid contact on the grid nodes.
 
-use crate::config::{Config, SchemeKind, ShapeKind, Sides};
+use crate::config::{Config, SchemeKind, Sides};
 use crate::model::{duration_ps, load_material, stages};
 use anyhow::{Result, anyhow, bail};
 use nanoindent_core::rng::Stream;
@@ -19,8 +19,8 @@ use nanoindent_gimp::{Grid, GridShape, LinearElastic, NodeKind, Points, RigidInd
 pub struct ContinuumModel {
     /// The GIMP solver.
     pub solver: Solver,
-    /// Indenter shape.
-    pub shape: Shape,
+    /// Indenter shape (none: no indenter).
+    pub shape: Option<Shape>,
     /// Indenter motion.
     pub motion: Motion,
     /// Tip x, Å.
@@ -89,7 +89,7 @@ pub fn build(cfg: &Config) -> Result<(ContinuumModel, serde_json::Value)> {
     let nnx = if periodic { ncx } else { ncx + 5 };
     let nny = below + ncy + above + 1;
     let base = GridShape { origin, h: h0, nx: nnx, ny: nny, periodic: [periodic, false] };
-    let tip_x = cfg.indenter.x_nm.map_or(0.5 * width, |x| x * NM_TO_A);
+    let tip_x = cfg.indenter.as_ref().and_then(|i| i.x_nm).map_or(0.5 * width, |x| x * NM_TO_A);
     let regions = refinement_regions(cfg, levels, base, tip_x, width, height);
     let mut grid = Grid::refined(base, &regions)
         .map_err(|e| anyhow!("gimp: the refinement levels do not fit in the workpiece ({e}); use fewer gimp.levels, a smaller gimp.refined_width_nm / refined_depth_nm or gimp.margin_cells, or a larger workpiece"))?;
@@ -104,13 +104,7 @@ pub fn build(cfg: &Config) -> Result<(ContinuumModel, serde_json::Value)> {
         SchemeKind::Usl => Scheme::Usl,
         SchemeKind::Usf => Scheme::Usf,
     };
-    let ind = &cfg.indenter;
-    let shape = match ind.shape {
-        ShapeKind::Cylinder => Shape::Cylinder { radius_a: ind.radius_nm.unwrap_or(0.0) * NM_TO_A },
-        ShapeKind::Wedge => {
-            Shape::Wedge { included_angle_deg: ind.included_angle_deg, tip_radius_a: ind.tip_radius_nm * NM_TO_A }
-        }
-    };
+    let shape = cfg.indenter.as_ref().map(crate::model::indenter_shape);
     let motion = Motion::new(stages(cfg));
     let duration = duration_ps(cfg, &motion);
     let steps = (duration / dt_ps).ceil() as u64;
@@ -268,19 +262,20 @@ impl ContinuumModel {
         let depth = self.motion.advance(self.dt_ps);
         let tip = Vec2::new(self.tip_x, self.surface_y - depth);
         let velocity = Vec2::new(0.0, -(depth - before) / self.dt_ps);
-        self.solver.indenter = Some(RigidIndenter { shape: self.shape, tip, velocity });
+        self.solver.indenter = self.shape.map(|shape| RigidIndenter { shape, tip, velocity });
         if let Some(dd) = &mut self.dd {
             // nodes that may touch the indenter: under its profile down to a little below the tip
             let reach = depth + 4.0 * self.solver.grid.finest_h();
-            let half = match self.shape {
-                Shape::Cylinder { radius_a } => (2.0 * radius_a * reach).sqrt().min(radius_a),
-                Shape::Wedge { included_angle_deg, tip_radius_a } => {
-                    reach * (0.5 * included_angle_deg).to_radians().tan() + tip_radius_a
-                }
-            };
-            let zone =
-                (Vec2::new(self.tip_x - half, tip.y - reach), Vec2::new(self.tip_x + half, self.surface_y + reach));
-            dd.superposition.apply(&mut self.solver, &dd.set, self.dt_ps, Some(zone));
+            let zone = self.shape.map(|shape| {
+                let half = match shape {
+                    Shape::Cylinder { radius_a } => (2.0 * radius_a * reach).sqrt().min(radius_a),
+                    Shape::Wedge { included_angle_deg, tip_radius_a } => {
+                        reach * (0.5 * included_angle_deg).to_radians().tan() + tip_radius_a
+                    }
+                };
+                (Vec2::new(self.tip_x - half, tip.y - reach), Vec2::new(self.tip_x + half, self.surface_y + reach))
+            });
+            dd.superposition.apply(&mut self.solver, &dd.set, self.dt_ps, zone);
         }
         self.solver.step(self.dt_ps);
         if let Some(dd) = &mut self.dd {

@@ -10,8 +10,8 @@ use nanoindent_md::{Atoms, StepHooks};
 
 /// The hooks of one indentation step.
 pub struct IndentHooks<'a> {
-    /// Indenter shape.
-    pub shape: Shape,
+    /// Indenter shape (none: no contact).
+    pub shape: Option<Shape>,
     /// Tip position during this step (its end-of-step position), Å.
     pub tip: Vec2,
     /// Contact law.
@@ -26,17 +26,18 @@ pub struct IndentHooks<'a> {
 
 impl StepHooks for IndentHooks<'_> {
     fn pre_kick(&mut self, atoms: &mut Atoms, dt_ps: f64, _step: u64) {
-        if let ContactLaw::Force = self.law {
-            self.load = self.force_contact.pre_kick(&self.shape, self.tip, atoms, dt_ps);
+        if let (ContactLaw::Force, Some(shape)) = (self.law, &self.shape) {
+            self.load = self.force_contact.pre_kick(shape, self.tip, atoms, dt_ps);
         }
     }
 
     fn post_force(&mut self, atoms: &mut Atoms, dt_ps: f64, step: u64) -> f64 {
         let mut energy = 0.0;
-        match self.law {
-            ContactLaw::Force => self.force_contact.post_force(atoms),
-            ContactLaw::Potential { stiffness, exponent } => {
-                let (load, e) = apply_potential(&self.shape, self.tip, atoms, stiffness, exponent);
+        match (self.law, &self.shape) {
+            (_, None) => {}
+            (ContactLaw::Force, Some(_)) => self.force_contact.post_force(atoms),
+            (ContactLaw::Potential { stiffness, exponent }, Some(shape)) => {
+                let (load, e) = apply_potential(shape, self.tip, atoms, stiffness, exponent);
                 self.load = load;
                 energy = e;
             }

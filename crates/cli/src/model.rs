@@ -30,8 +30,8 @@ pub struct MdModel {
     pub sys: MdSystem,
     /// The relaxed lattice of the potential.
     pub lattice: LatticeProperties,
-    /// Indenter shape.
-    pub shape: Shape,
+    /// Indenter shape (none: no indenter).
+    pub shape: Option<Shape>,
     /// Contact law.
     pub law: ContactLaw,
     /// Indenter motion.
@@ -89,14 +89,28 @@ pub fn load_material(cfg: &Config) -> Result<(Eam, LatticeProperties)> {
 
 /// Simulated time of a run, ps.
 pub fn duration_ps(cfg: &Config, motion: &Motion) -> f64 {
-    let stages = if cfg.indenter.stages.is_empty() { f64::INFINITY } else { motion.total_duration() };
+    let stages = if stage_configs(cfg).is_empty() { f64::INFINITY } else { motion.total_duration() };
     cfg.run.duration_ps.map_or(stages, |t| t.min(stages))
+}
+
+/// The indenter stages as configured (none without an indenter).
+fn stage_configs(cfg: &Config) -> &[crate::config::StageConfig] {
+    cfg.indenter.as_ref().map_or(&[], |i| &i.stages)
+}
+
+/// The indenter's shape in internal units.
+pub fn indenter_shape(ind: &crate::config::Indenter) -> Shape {
+    match ind.shape {
+        ShapeKind::Cylinder => Shape::Cylinder { radius_a: ind.radius_nm.unwrap_or(0.0) * NM_TO_A },
+        ShapeKind::Wedge => {
+            Shape::Wedge { included_angle_deg: ind.included_angle_deg, tip_radius_a: ind.tip_radius_nm * NM_TO_A }
+        }
+    }
 }
 
 /// The indenter stages of a configuration in internal units.
 pub fn stages(cfg: &Config) -> Vec<Stage> {
-    cfg.indenter
-        .stages
+    stage_configs(cfg)
         .iter()
         .map(|s| Stage {
             velocity_a_per_ps: s.velocity_m_per_s * M_PER_S_TO_A_PER_PS,
@@ -129,16 +143,11 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
     let dt_ps = cfg.md.timestep_fs * 1e-3;
     let sys = MdSystem::new(atoms, bx, eam, cfg.md.skin_a, dt_ps)
         .with_context(|| format!("workpiece.width_nm = {}: too narrow for periodic sides", w.width_nm))?;
-    let ind = &cfg.indenter;
-    let shape = match ind.shape {
-        ShapeKind::Cylinder => Shape::Cylinder { radius_a: ind.radius_nm.unwrap_or(0.0) * NM_TO_A },
-        ShapeKind::Wedge => {
-            Shape::Wedge { included_angle_deg: ind.included_angle_deg, tip_radius_a: ind.tip_radius_nm * NM_TO_A }
-        }
-    };
-    let law = match ind.contact {
-        ContactKind::Force => ContactLaw::Force,
-        ContactKind::Potential => ContactLaw::Potential { stiffness: ind.stiffness_ev_per_a3, exponent: ind.exponent },
+    let ind = cfg.indenter.as_ref();
+    let shape = ind.map(indenter_shape);
+    let law = match ind.map(|i| (i.contact, i.stiffness_ev_per_a3, i.exponent)) {
+        Some((ContactKind::Potential, stiffness, exponent)) => ContactLaw::Potential { stiffness, exponent },
+        _ => ContactLaw::Force,
     };
     let motion = Motion::new(stages(cfg));
     let t = &cfg.temperature;
@@ -166,7 +175,7 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
         duration_ps: duration,
         steps: (duration / dt_ps).ceil() as u64,
     };
-    let tip_x = ind.x_nm.map_or(0.5 * lx, |x| x * NM_TO_A);
+    let tip_x = ind.and_then(|i| i.x_nm).map_or(0.5 * lx, |x| x * NM_TO_A);
     let model = MdModel {
         sys,
         lattice: lat,

@@ -217,6 +217,25 @@ fn a_discrete_dislocation_indentation_shows_load_drops_and_a_residual_depth() {
 }
 
 #[test]
+fn without_an_indenter_a_released_dislocation_glides_out_under_its_image_force() {
+    let out = tmp("glide");
+    let s = run_summary(&root().join("tests/config/good/dislocation_glide.toml"), &out, &[]);
+    assert_eq!(s["dislocations"]["exits"], 1, "{s}");
+    assert_eq!(s["max_load_nN"].as_f64().unwrap(), 0.0);
+    let csv = std::fs::read_to_string(out.join("dislocations.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    // held until 1 ps at its initial place (10, 8) nm, then gone up its 60° plane to the surface
+    let at = |r: &Vec<&str>| (r[0].parse::<f64>().unwrap(), r[2].parse::<f64>().unwrap(), r[3].parse::<f64>().unwrap());
+    let (t0, x0, y0) = at(&rows[0]);
+    assert!(t0 < 1.0 && (x0 - 100.0).abs() < 1e-9 && (y0 - 80.0).abs() < 1e-9, "{:?}", rows[0]);
+    let last = rows.last().unwrap();
+    let (_, x1, y1) = at(last);
+    assert_eq!(last[6], "exited");
+    assert!(((y1 - y0) / (x1 - x0) - 3f64.sqrt()).abs() < 1e-9, "along 60°: {last:?}");
+    std::fs::remove_dir_all(&out).ok();
+}
+
+#[test]
 fn equilibration_starts_the_indentation_at_the_initial_temperature() {
     let out = tmp("equil");
     let sets = [

@@ -10,14 +10,15 @@
 //!   slowly that far from the dislocations);
 //! * under the indenter the contact holds the total surface velocity v̂ + dũ/dt out of it, with
 //!   dũ/dt the rate at which the contact nodes follow ũ (the same lag `relax_ps`, so that a
-//!   nucleated dipole moves the surface over that time rather than in one step).
+//!   nucleated dipole moves the surface over that time rather than in one step; ũ there is
+//!   refreshed every `boundary_every` steps, well within the lag).
 //!
 //! After the step σ̂ is interpolated from the grid at the cores and sources (`hat_stress`). The
 //! material points' stresses are σ̂ alone: σ̃ never enters the internal forces.
 
 use nanoindent_core::{Sym2, Vec2};
-use nanoindent_dd::Dislocations;
 use nanoindent_dd::dynamics::State;
+use nanoindent_dd::{Dislocations, FieldSum};
 use nanoindent_gimp::Solver;
 use nanoindent_gimp::points::{SURFACE_BOTTOM, SURFACE_LEFT, SURFACE_RIGHT, SURFACE_TOP};
 use rayon::prelude::*;
@@ -32,12 +33,13 @@ pub struct Superposition {
     pub relax_ps: f64,
     /// Fixed free-kind nodes and the displacement applied to each so far (Å).
     fixed: Vec<(u32, Vec2)>,
-    /// The part of ũ at each contact node already passed to the contact.
-    contact_u: BTreeMap<u32, Vec2>,
+    /// Per contact node: ũ there (refreshed with the fixed-boundary targets) and the part of it
+    /// already passed to the contact.
+    contact_u: BTreeMap<u32, (Vec2, Vec2)>,
     scratch_nodes: Vec<usize>,
     forces: Vec<(u32, Vec2)>,
-    sources: Vec<(Vec2, Vec2, f64)>,
-    /// −ũ at the fixed nodes, refreshed every `boundary_every` steps.
+    sum: FieldSum,
+    /// −ũ at the fixed nodes, refreshed every `boundary_every` steps (as ũ at the contact nodes).
     targets: Vec<Vec2>,
     /// Steps between refreshes of the fixed-boundary targets (ũ there changes slowly).
     pub boundary_every: usize,
@@ -60,7 +62,7 @@ impl Superposition {
             contact_u: BTreeMap::new(),
             scratch_nodes: Vec::new(),
             forces: Vec::new(),
-            sources: Vec::new(),
+            sum: FieldSum::default(),
             targets: Vec::new(),
             boundary_every: 10,
             steps: 0,
@@ -72,8 +74,8 @@ impl Superposition {
     /// which nodes may touch the indenter) the contact velocity offsets.
     pub fn apply(&mut self, solver: &mut Solver, dd: &Dislocations, dt: f64, contact_zone: Option<(Vec2, Vec2)>) {
         let has_field = dd.list.iter().any(|d| d.state != State::Md);
-        dd.field_sources(&mut self.sources);
-        let sources = &self.sources;
+        dd.field_sum(&mut self.sum);
+        let sum = &self.sum;
         // free-surface tractions
         let pts = &solver.points;
         let free = self.free_edges;
@@ -90,7 +92,7 @@ impl Superposition {
                     (SURFACE_TOP, Vec2::Y),
                 ] {
                     if edges & bit != 0 {
-                        let sigma = dd.tilde_stress_of(sources, x + n * l);
+                        let sigma = sum.stress(x + n * l);
                         *f -= sigma.dot(n) * (2.0 * l);
                     }
                 }
@@ -104,7 +106,8 @@ impl Superposition {
         // fixed boundary: û → −ũ
         let g = &mut solver.grid;
         let rate = 1.0 / self.relax_ps.max(dt);
-        if self.steps.is_multiple_of(self.boundary_every.max(1)) || self.targets.len() != self.fixed.len() {
+        let refresh = self.steps.is_multiple_of(self.boundary_every.max(1));
+        if refresh || self.targets.len() != self.fixed.len() {
             // only the nodes that carry material matter
             self.targets = self
                 .fixed
@@ -131,16 +134,29 @@ impl Superposition {
             return;
         }
         g.free_nodes_in(lo, hi, &mut self.scratch_nodes);
-        let now: Vec<(u32, Vec2)> =
-            self.scratch_nodes.par_iter().map(|&n| (n as u32, dd.tilde_displacement(g.node_position(n)))).collect();
+        // ũ at the zone's nodes: for nodes new to the zone, and for all on a refresh step
+        let known = &self.contact_u;
+        let now: Vec<(u32, Option<Vec2>)> = self
+            .scratch_nodes
+            .par_iter()
+            .map(|&n| {
+                let fresh = refresh || !known.contains_key(&(n as u32));
+                (n as u32, fresh.then(|| dd.tilde_displacement(g.node_position(n))))
+            })
+            .collect();
         // each contact node's share of ũ follows ũ with the lag `relax_ps`; a node new to the
         // zone starts with all of it
         let mut followed = BTreeMap::new();
         for &(n, u) in &now {
-            let applied = self.contact_u.get(&n).copied().unwrap_or(u);
-            let v = (u - applied) * rate;
+            let (target, applied) = match (u, known.get(&n)) {
+                (Some(u), Some(&(_, applied))) => (u, applied),
+                (Some(u), None) => (u, u),
+                (None, Some(&(target, applied))) => (target, applied),
+                (None, None) => unreachable!("a node new to the zone is always evaluated"),
+            };
+            let v = (target - applied) * rate;
             solver.contact_velocity_offset.push((n, v));
-            followed.insert(n, applied + v * dt);
+            followed.insert(n, (target, applied + v * dt));
         }
         self.contact_u = followed;
     }

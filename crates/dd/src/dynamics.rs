@@ -4,7 +4,7 @@
 //! emit a dipole after their resolved shear stress has exceeded their strength for their
 //! nucleation time.
 
-use crate::field::Isotropic;
+use crate::field::{FieldSum, Isotropic};
 use nanoindent_core::units::{EV_PER_A2_TO_N_PER_M, M_PER_S_TO_A_PER_PS};
 use nanoindent_core::{SlipSystem, Sym2, Vec2};
 
@@ -203,24 +203,15 @@ impl Dislocations {
         s
     }
 
-    /// The cores, slip directions and signed Burgers magnitudes of the dislocations with a
-    /// field, for evaluating `tilde_stress_of` at many points.
-    pub fn field_sources(&self, out: &mut Vec<(Vec2, Vec2, f64)>) {
-        out.clear();
-        out.extend(self.list.iter().filter(|d| d.state != State::Md).map(|d| {
-            let (dir, b) = self.frame(d);
-            (d.x, dir, b)
-        }));
-    }
-
-    /// The summed stress at `x` of the `field_sources`, eV/Å².
-    #[inline]
-    pub fn tilde_stress_of(&self, sources: &[(Vec2, Vec2, f64)], x: Vec2) -> Sym2 {
-        let mut s = Sym2::ZERO;
-        for &(core, dir, b) in sources {
-            s += self.medium.stress(core, dir, b, x);
+    /// The stress fields of every dislocation that has one, gathered for evaluation at many
+    /// points (`FieldSum::stress` equals `tilde_stress(x, None)`; at a core it is the stress of
+    /// the others, as a dislocation's own stress vanishes there).
+    pub fn field_sum(&self, out: &mut FieldSum) {
+        let dirs: Vec<Vec2> = self.systems.iter().map(|s| s.s).collect();
+        out.reset(&self.medium, &dirs);
+        for d in self.list.iter().filter(|d| d.state != State::Md) {
+            out.push(d.slip, d.x, self.medium.d(d.sign * self.burgers_a));
         }
-        s
     }
 
     /// The summed infinite-medium displacement at `x`, Å.
@@ -264,6 +255,8 @@ impl Dislocations {
         assert_eq!(hat.len(), needed, "one hat stress per dislocation in the continuum and per source");
         let mut events = Events::default();
         // forces at the positions of the start of the step
+        let mut sum = FieldSum::default();
+        self.field_sum(&mut sum);
         let mut q = 0;
         let mut moves = Vec::with_capacity(self.list.len());
         for k in 0..self.list.len() {
@@ -272,18 +265,14 @@ impl Dislocations {
                 moves.push(0.0);
                 continue;
             }
-            let sigma = hat[q] + self.tilde_stress(d.x, Some(k));
+            let sigma = hat[q] + sum.stress(d.x);
             q += 1;
             let f = d.sign * self.burgers_a * self.resolved(sigma, d.slip);
             self.list[k].glide_force = f;
             moves.push(if t_ps < d.release_ps { 0.0 } else { mobility.velocity(f) * dt });
         }
-        let source_stress: Vec<f64> = self
-            .sources
-            .iter()
-            .enumerate()
-            .map(|(j, s)| self.resolved(hat[q + j] + self.tilde_stress(s.x, None), s.slip))
-            .collect();
+        let source_stress: Vec<f64> =
+            self.sources.iter().enumerate().map(|(j, s)| self.resolved(hat[q + j] + sum.stress(s.x), s.slip)).collect();
         // glide
         for (k, &dx) in moves.iter().enumerate() {
             let d = self.list[k];
@@ -316,6 +305,7 @@ impl Dislocations {
                     // just outside the surface, one Burgers vector beyond the crossing
                     self.list[k].x = at + s * (self.burgers_a * travel.signum());
                     self.list[k].state = State::Exited;
+                    self.list[k].glide_force = 0.0;
                     events.exits += 1;
                 }
                 Crossing::Held(at) => self.list[k].x = at,

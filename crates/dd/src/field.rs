@@ -8,7 +8,9 @@
 //! uy = −(b/2π) [(1−2ν)/(4(1−ν)) ln(r²/r_ref²) + (x² − y²)/(4(1−ν) r²)].
 //! The displacement jumps by b across its branch cut, the half line behind the core (local
 //! x < 0); with σxx < 0 above the plane the extra half plane is on the +m side.
-//! Closer to the core than `core_radius_a` the fields are those at that radius (same direction).
+//! Inside the core radius r_c the stress uses max(r², r_c²) in its denominator (bounded, and zero
+//! at the core itself, so that a dislocation exerts no force on itself) and the displacement is
+//! that on the core radius in the same direction.
 
 use nanoindent_core::{Sym2, Vec2};
 use std::f64::consts::PI;
@@ -21,7 +23,7 @@ pub struct Isotropic {
     pub mu: f64,
     /// Poisson ratio ν (plane strain).
     pub nu: f64,
-    /// Radius inside which the fields are held at their value on it, Å.
+    /// Core radius r_c of the regularisation, Å.
     pub core_radius_a: f64,
     /// Radius at which the logarithmic part of u_y vanishes, Å.
     pub reference_radius_a: f64,
@@ -55,7 +57,7 @@ impl Isotropic {
     /// Stress (xx, yy, xy) at local (x, y) of a dislocation with Burgers vector `b` e_x (b may be
     /// negative) at the origin, eV/Å².
     pub fn local_stress(&self, b: f64, x: f64, y: f64) -> Sym2 {
-        let (x, y, r2) = self.clamp(x, y);
+        let r2 = (x * x + y * y).max(self.core_radius_a * self.core_radius_a);
         let d = self.d(b) / (r2 * r2);
         Sym2::new(-d * y * (3.0 * x * x + y * y), d * y * (x * x - y * y), d * x * (x * x - y * y))
     }
@@ -88,6 +90,69 @@ impl Isotropic {
         let r = x - core;
         let u = self.local_displacement(b, r.dot(s), r.dot(m));
         s * u.x + m * u.y
+    }
+}
+
+/// Many dislocations' stress fields summed at many points: per slip system the cores in that
+/// system's frame (structure of arrays) and their D = μb/(2π(1−ν)); the sum is formed in each
+/// system's frame and rotated once. (A dislocation described with s → −s and b → −b has the same
+/// stress, so the branch cut does not enter.)
+#[derive(Clone, Debug, Default)]
+pub struct FieldSum {
+    systems: Vec<SystemSum>,
+    rc2: f64,
+}
+
+#[derive(Clone, Debug, Default)]
+struct SystemSum {
+    s: Vec2,
+    cx: Vec<f64>,
+    cy: Vec<f64>,
+    d: Vec<f64>,
+}
+
+impl FieldSum {
+    /// Empties the sum for the slip directions `systems` of the medium `iso`.
+    pub fn reset(&mut self, iso: &Isotropic, systems: &[Vec2]) {
+        self.rc2 = iso.core_radius_a * iso.core_radius_a;
+        self.systems.resize(systems.len(), SystemSum::default());
+        for (sys, &s) in self.systems.iter_mut().zip(systems) {
+            sys.s = s;
+            sys.cx.clear();
+            sys.cy.clear();
+            sys.d.clear();
+        }
+    }
+
+    /// Adds a dislocation at `core` on system `k` with D = `d` (signed), eV/Å.
+    pub fn push(&mut self, k: usize, core: Vec2, d: f64) {
+        let sys = &mut self.systems[k];
+        sys.cx.push(core.dot(sys.s));
+        sys.cy.push(core.dot(sys.s.perp()));
+        sys.d.push(d);
+    }
+
+    /// The summed stress at `x`, eV/Å².
+    pub fn stress(&self, x: Vec2) -> Sym2 {
+        let mut total = Sym2::ZERO;
+        for sys in &self.systems {
+            if sys.d.is_empty() {
+                continue;
+            }
+            let (px, py) = (x.dot(sys.s), x.dot(sys.s.perp()));
+            let (mut xx, mut yy, mut xy) = (0.0, 0.0, 0.0);
+            for ((&cx, &cy), &d) in sys.cx.iter().zip(&sys.cy).zip(&sys.d) {
+                let (u, v) = (px - cx, py - cy);
+                let (u2, v2) = (u * u, v * v);
+                let r2 = (u2 + v2).max(self.rc2);
+                let k = d / (r2 * r2);
+                xx -= k * v * (3.0 * u2 + v2);
+                yy += k * v * (u2 - v2);
+                xy += k * u * (u2 - v2);
+            }
+            total += rotate(Sym2::new(xx, yy, xy), sys.s);
+        }
+        total
     }
 }
 
@@ -170,6 +235,31 @@ mod tests {
             * ((1.0 - 2.0 * nu) / (4.0 * (1.0 - nu)) * (25.0f64 / 0.25).ln()
                 + (9.0 - 16.0) / (4.0 * (1.0 - nu) * 25.0));
         assert!((u.x - ux).abs() < 1e-14 && (u.y - uy).abs() < 1e-14);
+    }
+
+    #[test]
+    fn the_summed_fields_equal_the_single_ones_and_vanish_at_the_own_core() {
+        let iso = medium();
+        let systems: Vec<Vec2> =
+            [0.0f64, 60.0, 120.0].iter().map(|d| Vec2::new(d.to_radians().cos(), d.to_radians().sin())).collect();
+        let cores = [
+            (Vec2::new(1.0, 2.0), 0, 2.4),
+            (Vec2::new(-7.0, 5.0), 1, -2.4),
+            (Vec2::new(4.0, -6.0), 2, 2.4),
+            (Vec2::new(9.0, 9.0), 1, 2.4),
+        ];
+        let mut sum = FieldSum::default();
+        sum.reset(&iso, &systems);
+        for &(c, k, b) in &cores {
+            sum.push(k, c, iso.d(b));
+        }
+        for x in [Vec2::new(3.0, 3.0), Vec2::new(-20.0, 1.0), Vec2::new(0.0, -15.0)] {
+            let single = cores.iter().fold(Sym2::ZERO, |a, &(c, k, b)| a + iso.stress(c, systems[k], b, x));
+            // and with the opposite description (s → −s, b → −b): the same stress
+            let flipped = cores.iter().fold(Sym2::ZERO, |a, &(c, k, b)| a + iso.stress(c, -systems[k], -b, x));
+            assert!((sum.stress(x) - single).norm() < 1e-14 && (flipped - single).norm() < 1e-14);
+        }
+        assert_eq!(iso.stress(Vec2::ZERO, systems[1], 2.4, Vec2::ZERO), Sym2::ZERO);
     }
 
     #[test]

@@ -13,4 +13,4 @@ pub mod dynamics;
 pub mod field;
 
 pub use dynamics::{Dislocation, Dislocations, Mobility, Obstacle, Source, State};
-pub use field::Isotropic;
+pub use field::{FieldSum, Isotropic};

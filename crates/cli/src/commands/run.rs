@@ -450,9 +450,10 @@ fn run_continuum(cfg: Config, out: Option<&Path>) -> Result<()> {
             load_csv.flush()?;
             thermo.flush()?;
             curve.push((depth, mean_nn));
-            // unloading: the depth at which the indenter has lost contact
+            // unloading: the last depth at which the indenter still pushed (above 1 % of the
+            // peak load); once it has lost contact for good, that is the residual depth
             let peak = curve.iter().map(|c| c.1).fold(0.0, f64::max);
-            if residual_depth.is_none() && model.motion.velocity() < 0.0 && mean_nn <= 0.01 * peak {
+            if model.motion.velocity() < 0.0 && (mean_nn > 0.01 * peak || residual_depth.is_none()) {
                 residual_depth = Some(depth);
             }
             let extra = model.dd.as_ref().map_or(String::new(), |dd| {
