@@ -1,7 +1,7 @@
 """Draws the figures of docs/validation.md from run folders (matplotlib).
 
 Usage: python3 make_validation_figures.py LAMMPS_TXT OURS_K10 FORCE K100 K1000
-       python3 make_validation_figures.py --gimp MD_QS GIMP_LEVELS GIMP_UNIFORM
+       python3 make_validation_figures.py --gimp MD_QS GIMP_LEVELS GIMP_UNIFORM GIMP_CAUCHY_BORN
 (the first from `nanoindent run tests/data/lammps/indent/nanoindent.toml` with the contact
 settings named in validation.md; the second from the runs of scenarios/check_gimp_vs_md.toml).
 """
@@ -32,13 +32,14 @@ def lammps(path):
     return d, l
 
 
-def gimp_figure(md, levels, uniform):
+def gimp_figure(md, levels, uniform, cauchy_born):
     """Continuum against MD, quasi-static."""
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for folder, label, style in [
         (md, "MD (96,915 atoms)", "k-"),
-        (levels, "GIMP, 4 levels, cells 8 r0 to r0 (51,840 points)", "C3-"),
-        (uniform, "GIMP, 1 level, cells 2 r0 (84,728 points)", "C0--"),
+        (levels, "GIMP linear, 4 levels, cells 8 r0 to r0 (51,840 points)", "C3-"),
+        (cauchy_born, "GIMP Cauchy–Born, the same grid", "C2-"),
+        (uniform, "GIMP linear, 1 level, cells 2 r0 (84,728 points)", "C0--"),
     ]:
         d, l = ours(folder, "load_mean_nN")
         ax.plot(d, l, style, lw=1.4, label=label)
@@ -80,6 +81,6 @@ def contact_figures(lmp, k10, force, k100, k1000):
 
 
 if sys.argv[1] == "--gimp":
-    gimp_figure(*sys.argv[2:5])
+    gimp_figure(*sys.argv[2:6])
 else:
     contact_figures(*sys.argv[1:6])

@@ -163,6 +163,17 @@ pub enum SchemeKind {
     Usf,
 }
 
+/// Constitutive law of the continuum.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ContinuumMaterial {
+    /// Linear 2D elasticity with the lattice's C11, C12, C66.
+    #[default]
+    Linear,
+    /// The Cauchy–Born energy of the EAM lattice at each point's deformation gradient.
+    CauchyBorn,
+}
+
 /// `[gimp]`.
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
@@ -181,6 +192,9 @@ pub struct Gimp {
     /// "musl", "usl" or "usf".
     #[serde(default = "default_scheme")]
     pub scheme: SchemeKind,
+    /// "linear" or "cauchy-born".
+    #[serde(default)]
+    pub material: ContinuumMaterial,
     /// Grid levels: 1 is a uniform grid; more refine towards the region under the indenter.
     #[serde(default = "default_levels")]
     pub levels: usize,
@@ -220,6 +234,7 @@ impl Default for Gimp {
             points_per_direction: default_ppd(),
             md_steps_per_step: default_substeps(),
             scheme: default_scheme(),
+            material: ContinuumMaterial::Linear,
             levels: default_levels(),
             refined_width_nm: None,
             refined_depth_nm: None,
@@ -746,6 +761,11 @@ impl Config {
             if w.sides != Sides::Free {
                 bail!(
                     "[dislocations] with workpiece.sides = \"periodic\": the dislocation fields are those of an infinite medium and have no periodic images in this version; use workpiece.sides = \"free\""
+                );
+            }
+            if self.gimp.material != ContinuumMaterial::Linear {
+                bail!(
+                    "[dislocations] with gimp.material = \"cauchy-born\": the superposition of dislocation fields needs the linear continuum"
                 );
             }
             positive("dislocations.drag_Pa_s", d.drag_pa_s)?;

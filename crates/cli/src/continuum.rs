@@ -2,7 +2,7 @@
 //! background grid, the bottom nodes fixed, the top free, the same indenter and stages as the MD
 //! model, with rigid contact on the grid nodes.
 
-use crate::config::{Config, SchemeKind, Sides};
+use crate::config::{Config, ContinuumMaterial, SchemeKind, Sides};
 use crate::model::{duration_ps, load_material, stages};
 use anyhow::{Result, anyhow, bail};
 use nanoindent_core::rng::Stream;
@@ -14,6 +14,7 @@ use nanoindent_dd::dynamics::{Body, Events, Mobility};
 use nanoindent_dd::{Dislocations, Isotropic, Obstacle, Source};
 use nanoindent_gimp::points::{SURFACE_LEFT, SURFACE_RIGHT, SURFACE_TOP};
 use nanoindent_gimp::{Grid, GridShape, LinearElastic, NodeKind, Points, RigidIndenter, Scheme, Solver};
+use nanoindent_md::cauchy_born::CauchyBorn;
 
 /// A continuum-only indentation model.
 pub struct ContinuumModel {
@@ -99,6 +100,9 @@ pub fn build(cfg: &Config) -> Result<(ContinuumModel, serde_json::Value)> {
         Points::fill_rectangle(Vec2::ZERO, Vec2::new(width, height), h0, g.points_per_direction, material.density);
     let mut solver = Solver::new(grid, points, material);
     solver.refine_points();
+    if g.material == ContinuumMaterial::CauchyBorn {
+        solver.hyperelastic = Some(std::sync::Arc::new(LatticeContinuum(CauchyBorn::new(&eam, geo.r0_a))));
+    }
     solver.scheme = match g.scheme {
         SchemeKind::Musl => Scheme::Musl,
         SchemeKind::Usl => Scheme::Usl,
@@ -124,6 +128,7 @@ pub fn build(cfg: &Config) -> Result<(ContinuumModel, serde_json::Value)> {
         .collect();
     let described = serde_json::json!({
         "method": "gimp",
+        "material": if g.material == ContinuumMaterial::CauchyBorn { "cauchy-born" } else { "linear" },
         "width_A": width,
         "height_A": height,
         "points": solver.points.len(),
@@ -148,6 +153,16 @@ pub fn build(cfg: &Config) -> Result<(ContinuumModel, serde_json::Value)> {
         thickness_a: cfg.material.layer_thickness_a,
     };
     Ok((model, described))
+}
+
+/// The Cauchy–Born continuum of the potential's lattice as a GIMP material.
+#[derive(Debug)]
+struct LatticeContinuum(CauchyBorn);
+
+impl nanoindent_gimp::Hyperelastic for LatticeContinuum {
+    fn energy_and_stress(&self, f: nanoindent_core::Mat2) -> (f64, Sym2) {
+        self.0.energy_and_stress(f)
+    }
 }
 
 /// The dislocation model of `[dislocations]`, if on: the initial dislocations, the random

@@ -178,6 +178,11 @@ fn a_refined_continuum_splits_its_points_and_loads_like_the_uniform_one() {
         &["gimp.levels=3", "gimp.cell_size_A=2.45", "gimp.refined_width_nm=6", "gimp.refined_depth_nm=3"],
     );
     assert!((p3 / p1 - 1.0).abs() < 0.15, "uniform {p1} nN, refined {p3} nN");
+    // the Cauchy–Born continuum: the same constants at small strain, stiffer under compression
+    let cb = tmp("gimp-cb");
+    let pc = max_load(&cb, &["gimp.material=\"cauchy-born\""]);
+    assert!(pc > p1 && pc < 1.15 * p1, "linear {p1} nN, Cauchy–Born {pc} nN");
+    std::fs::remove_dir_all(&cb).ok();
     // the points of the finest level are in the output
     let vtu = std::fs::read_to_string(refined.join("points_000000.vtu")).unwrap();
     let level = vtu.split("Name=\"level\"").nth(1).unwrap().split("</DataArray>").next().unwrap();

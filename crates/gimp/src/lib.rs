@@ -12,6 +12,6 @@ pub mod solver;
 pub mod weights;
 
 pub use grid::{Grid, GridShape, Level, NodeKind};
-pub use material::LinearElastic;
+pub use material::{Hyperelastic, LinearElastic};
 pub use points::Points;
 pub use solver::{RigidIndenter, Scheme, Solver};

@@ -1,7 +1,14 @@
 //! 2D linear elasticity of one atomic layer, with the Cauchy–Born constants of the potential so
 //! that the continuum is the same material as the atoms.
 
-use nanoindent_core::Sym2;
+use nanoindent_core::{Mat2, Sym2};
+
+/// A hyperelastic material: strain energy per reference area (eV/Å²) and Cauchy stress (eV/Å²,
+/// per layer) as functions of the deformation gradient.
+pub trait Hyperelastic: Send + Sync + std::fmt::Debug {
+    /// (energy per reference area, Cauchy stress) at deformation gradient `f`.
+    fn energy_and_stress(&self, f: Mat2) -> (f64, Sym2);
+}
 
 /// Isotropic-in-plane 2D elasticity: σxx = C11 εxx + C12 εyy, σyy = C12 εxx + C11 εyy,
 /// σxy = 2 C66 εxy (eV/Å² per layer).

@@ -16,7 +16,7 @@
 
 use crate::composite::{Weight, composite_weights};
 use crate::grid::{Grid, Level, NodeKind};
-use crate::material::LinearElastic;
+use crate::material::{Hyperelastic, LinearElastic};
 use crate::points::Points;
 use crate::weights::stencil;
 use nanoindent_core::parallel::SharedMut;
@@ -103,6 +103,10 @@ pub struct Solver {
     mass_cutoff: f64,
     /// Updated nodal velocities of the step (scratch).
     v_new: Vec<Vec2>,
+    /// A hyperelastic material that replaces the linear one for the stresses (σ from each
+    /// point's deformation gradient); `material` still gives the density and the wave speed of
+    /// the time-step limit.
+    pub hyperelastic: Option<std::sync::Arc<dyn Hyperelastic>>,
     /// Viscous damping of the nodal velocities (force −α m v), 1/ps; zero for elastodynamics, a
     /// positive value settles a quasi-static problem.
     pub damping_per_ps: f64,
@@ -142,6 +146,7 @@ impl Solver {
             indenter_force: Vec2::ZERO,
             mass_cutoff: 0.0,
             v_new: Vec::new(),
+            hyperelastic: None,
             damping_per_ps: 0.0,
             track_nodal_stress: false,
             contact_velocity_offset: Vec::new(),
@@ -492,6 +497,7 @@ impl Solver {
         let levels = &grid.levels;
         let vel = &grid.velocity;
         let mat = self.material;
+        let hyper = self.hyperelastic.as_deref();
         let pts = &mut self.points;
         pts.stress
             .par_iter_mut()
@@ -508,10 +514,13 @@ impl Solver {
                     l += Mat2::from_cols(v * grad.x, v * grad.y);
                 });
                 let de = Sym2::sym(l) * dt;
-                *sig += mat.stress_increment(de);
                 *eps += de;
                 *f = (Mat2::IDENTITY + l * dt) * *f;
                 *area = f.determinant() * a0;
+                match hyper {
+                    Some(h) => *sig = h.energy_and_stress(*f).1,
+                    None => *sig += mat.stress_increment(de),
+                }
             });
     }
 
@@ -652,7 +661,10 @@ impl Solver {
     /// Strain energy Σ_p A0_p ½ σ_p:ε_p, eV.
     pub fn strain_energy(&self) -> f64 {
         let p = &self.points;
-        (0..p.len()).map(|k| p.area0[k] * self.material.energy_density(p.strain[k])).sum()
+        match &self.hyperelastic {
+            Some(h) => (0..p.len()).map(|k| p.area0[k] * h.energy_and_stress(p.def_grad[k]).0).sum(),
+            None => (0..p.len()).map(|k| p.area0[k] * self.material.energy_density(p.strain[k])).sum(),
+        }
     }
 
     /// Grid mass and momentum sums (after a step's particle-to-grid map), for conservation checks.

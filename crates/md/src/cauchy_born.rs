@@ -118,3 +118,69 @@ pub fn lattice_properties(eam: &Eam) -> LatticeProperties {
         c66: dxy.xy,
     }
 }
+
+/// The Cauchy–Born continuum of the relaxed lattice: the energy and stress of the lattice
+/// deformed homogeneously by any deformation gradient F, for material points (no allocation per
+/// evaluation). Neighbours are taken from the relaxed lattice out to 1.3 cutoffs, one of each ±R
+/// pair, so that stretched bonds that come within the cutoff are counted.
+#[derive(Clone, Debug)]
+pub struct CauchyBorn {
+    eam: Eam,
+    half: Vec<Vec2>,
+    area0: f64,
+    e0: f64,
+}
+
+impl CauchyBorn {
+    /// The continuum of `eam`'s lattice with spacing `r0_a` (Å, the relaxed one).
+    pub fn new(eam: &Eam, r0_a: f64) -> Self {
+        let half: Vec<Vec2> = unit_vectors(eam, r0_a)
+            .into_iter()
+            .map(|u| u * r0_a)
+            .filter(|r| r.y > 0.0 || (r.y == 0.0 && r.x > 0.0))
+            .collect();
+        let area0 = TriangularLattice::new(r0_a).area_per_atom();
+        let mut cb = CauchyBorn { eam: eam.clone(), half, area0, e0: 0.0 };
+        cb.e0 = cb.energy_per_atom(Mat2::IDENTITY).0;
+        cb
+    }
+
+    /// Energy per atom (eV) and Σ over bonds of (F' f' + ½ φ') r⊗r / r (eV).
+    fn energy_per_atom(&self, f: Mat2) -> (f64, Sym2) {
+        let rc2 = self.eam.cutoff_sq();
+        let mut rho = 0.0;
+        let mut pair = 0.0;
+        // first pass: host density and pair energy; the bond terms need F'(ρ)
+        for &r0 in &self.half {
+            let r = f * r0;
+            let d2 = r.length_squared();
+            if d2 < rc2 {
+                let d = d2.sqrt();
+                let (fr, _, phi, _) = self.eam.pair_all(d, 1.0 / d);
+                rho += 2.0 * fr;
+                pair += phi;
+            }
+        }
+        let (emb, fp) = self.eam.embed(rho);
+        let mut s = Sym2::ZERO;
+        for &r0 in &self.half {
+            let r = f * r0;
+            let d2 = r.length_squared();
+            if d2 < rc2 {
+                let d = d2.sqrt();
+                let (_, rhop, _, phip) = self.eam.pair_all(d, 1.0 / d);
+                // both bonds ±r: 2 × (F' f' + ½ φ') r⊗r / r
+                let w = (2.0 * fp * rhop + phip) / d;
+                s += Sym2::new(r.x * r.x, r.y * r.y, r.x * r.y) * w;
+            }
+        }
+        (emb + pair, s)
+    }
+
+    /// Strain energy per reference area (eV/Å², zero for the relaxed lattice) and Cauchy stress
+    /// (eV/Å², per layer) at deformation gradient `f`.
+    pub fn energy_and_stress(&self, f: Mat2) -> (f64, Sym2) {
+        let (e, s) = self.energy_per_atom(f);
+        ((e - self.e0) / self.area0, s * (1.0 / (f.determinant() * self.area0)))
+    }
+}
