@@ -1,6 +1,8 @@
-//! The continuum-only model (`method = "gimp"`): the workpiece as GIMP material points on one
-//! background grid, the bottom nodes fixed, the top free, the same indenter and stages as the MD
-//! model, with rigid contact on the grid nodes.
+//! The continuum-only model (`method = "gimp"`): the workpiece as GIMP material points on a
+//! background grid of one or more levels (refined towards the region under the indenter), the
+//! bottom nodes fixed, the top free, the same indenter and stages as the MD model, with rigid
+//! contact on the grid nodes; optionally the Cauchy–Born material of the potential, and discrete
+//! dislocations joined to the continuum by superposition.
 
 use crate::config::{Config, ContinuumMaterial, SchemeKind, Sides};
 use crate::model::{duration_ps, load_material, stages};
@@ -141,6 +143,15 @@ pub fn build(cfg: &Config) -> Result<(ContinuumModel, serde_json::Value)> {
         "steps": steps,
     });
     let dd = build_dislocations(cfg, &mut solver, geo.r0_a, width, height, fixed_a)?;
+    let mut described = described;
+    if let Some(dd) = &dd {
+        described["dislocations"] = serde_json::json!({
+            "initial": dd.set.list.len(),
+            "sources": dd.set.sources.len(),
+            "obstacles": dd.set.obstacles.len(),
+            "speed_cap_m_per_s": dd.mobility.speed_cap_a_per_ps / M_PER_S_TO_A_PER_PS,
+        });
+    }
     let model = ContinuumModel {
         dd,
         time_ps: 0.0,

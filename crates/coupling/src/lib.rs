@@ -1,4 +1,6 @@
 //! `nanoindent-coupling`: where the scales meet. The superposition of discrete dislocations and
-//! the GIMP continuum (van der Giessen & Needleman 1995).
+//! the GIMP continuum (van der Giessen & Needleman 1995), and the pieces of the MD–continuum
+//! handshake (zones, grid transfers, velocity averaging).
 
+pub mod handshake;
 pub mod superposition;

@@ -255,6 +255,43 @@ impl Grid {
         0
     }
 
+    /// The composite grid functions at `x` (the bilinear hats of the cell of the finest level
+    /// there, a transitional node's share given half and half to its two coarser neighbours):
+    /// up to eight (free node, N_i(x)) pairs and their number. They sum to one and reproduce
+    /// linear fields; corners outside a non-periodic grid are left out.
+    pub fn hat_weights(&self, x: Vec2) -> ([(usize, f64); 8], usize) {
+        let lev = &self.levels[self.level_at(x)];
+        let s = lev.shape;
+        let (fx, fy) = ((x.x - s.origin.x) / s.h, (x.y - s.origin.y) / s.h);
+        let (ci, cj) = (fx.floor(), fy.floor());
+        let (tx, ty) = (fx - ci, fy - cj);
+        let mut out = [(0, 0.0); 8];
+        let mut count = 0;
+        let mut add = |n: usize, w: f64| {
+            if let Some(e) = out[..count].iter_mut().find(|e| e.0 == n) {
+                e.1 += w;
+            } else {
+                out[count] = (n, w);
+                count += 1;
+            }
+        };
+        for (a, b, w) in
+            [(0, 0, (1.0 - tx) * (1.0 - ty)), (1, 0, tx * (1.0 - ty)), (0, 1, (1.0 - tx) * ty), (1, 1, tx * ty)]
+        {
+            let Some(local) = s.index(ci as i64 + a, cj as i64 + b) else { continue };
+            match self.kind[lev.offset + local] {
+                NodeKind::Free => add(lev.offset + local, w),
+                NodeKind::Alias(o) => add(o as usize, w),
+                NodeKind::Hanging(p, q) => {
+                    add(p as usize, 0.5 * w);
+                    add(q as usize, 0.5 * w);
+                }
+                NodeKind::Covered => {}
+            }
+        }
+        (out, count)
+    }
+
     /// The smallest cell size, Å.
     pub fn finest_h(&self) -> f64 {
         self.levels.last().expect("at least one level").shape.h

@@ -363,29 +363,12 @@ impl Solver {
     pub fn stress_at(&self, x: Vec2) -> Sym2 {
         let g = &self.grid;
         assert!(self.track_nodal_stress && !g.stress_mass.is_empty(), "stress_at needs track_nodal_stress");
-        let k = g.level_at(x);
-        let lev = &g.levels[k];
-        let s = lev.shape;
-        let (fx, fy) = ((x.x - s.origin.x) / s.h, (x.y - s.origin.y) / s.h);
-        let (ci, cj) = (fx.floor(), fy.floor());
-        let (tx, ty) = (fx - ci, fy - cj);
+        let (weights, count) = g.hat_weights(x);
         let (mut sum, mut wsum) = (Sym2::ZERO, 0.0);
-        for (a, b, w) in
-            [(0, 0, (1.0 - tx) * (1.0 - ty)), (1, 0, tx * (1.0 - ty)), (0, 1, (1.0 - tx) * ty), (1, 1, tx * ty)]
-        {
-            let Some(local) = s.index(ci as i64 + a, cj as i64 + b) else { continue };
-            let nodes = match g.kind[lev.offset + local] {
-                NodeKind::Free => [lev.offset + local, usize::MAX],
-                NodeKind::Alias(o) => [o as usize, usize::MAX],
-                NodeKind::Hanging(p, q) => [p as usize, q as usize],
-                NodeKind::Covered => continue,
-            };
-            let share = if nodes[1] == usize::MAX { 1.0 } else { 0.5 };
-            for n in nodes.into_iter().filter(|&n| n != usize::MAX) {
-                if g.mass[n] > self.mass_cutoff {
-                    sum += g.stress_mass[n] * (w * share / g.mass[n]);
-                    wsum += w * share;
-                }
+        for &(n, w) in &weights[..count] {
+            if g.mass[n] > self.mass_cutoff {
+                sum += g.stress_mass[n] * (w / g.mass[n]);
+                wsum += w;
             }
         }
         if wsum > 0.0 { sum * (1.0 / wsum) } else { Sym2::ZERO }

@@ -1,0 +1,218 @@
+//! The pieces of the MD–continuum handshake (the paper's §2.1 and Fig. 1): the zones of the
+//! transition region, the transfer of atom velocities to the common background grid and back,
+//! and the spatial averaging of atom velocities over nearest neighbours at finite temperature
+//! (the paper's §3.3).
+//!
+//! Going into the atoms' rectangle from its sides and bottom (the top is the free surface): the
+//! outer zone (atoms driven by the continuum: the MD boundary), the incommunicado zone (atoms and
+//! material points each integrated by their own method), the inner zone (material points driven
+//! by the atoms), then the atomistic core without material points. Beyond the rectangle lies the
+//! continuum.
+//!
+//! Atoms → grid: each node takes the value at the node of a linear field fitted by weighted least
+//! squares to the velocities of the atoms in its support (weights N_i(x_a) m_a), so that a rigid
+//! motion or a uniform strain rate of the atoms reaches the grid exactly whatever the lattice's
+//! orientation against the grid (a mass-weighted mean would not: the atoms around a node are not
+//! centred on it). Grid → atoms: v_a = Σ_i N_i(x_a) v_i with the composite grid functions.
+
+use nanoindent_core::Vec2;
+use nanoindent_gimp::Grid;
+
+/// Where a position lies in a coupled model.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Zone {
+    /// Outside the atoms: continuum only.
+    Continuum,
+    /// Atoms driven by the continuum (the MD boundary).
+    Outer,
+    /// Atoms and material points, each integrated by its own method.
+    Incommunicado,
+    /// Material points driven by the atoms.
+    Inner,
+    /// Atoms only.
+    Atomistic,
+}
+
+/// The atoms' rectangle and the widths of the transition zones (Å).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Zones {
+    /// Lower-left corner of the atoms' rectangle, Å.
+    pub lo: Vec2,
+    /// Upper-right corner (at or above the free surface), Å.
+    pub hi: Vec2,
+    /// Width of the outer zone, Å.
+    pub outer_a: f64,
+    /// Width of the incommunicado zone, Å.
+    pub incommunicado_a: f64,
+    /// Width of the inner zone, Å.
+    pub inner_a: f64,
+}
+
+impl Zones {
+    /// Distance of `x` inside the atoms' rectangle from its nearest side or bottom edge
+    /// (negative outside), Å.
+    pub fn depth(&self, x: Vec2) -> f64 {
+        let inside = (x.x - self.lo.x).min(self.hi.x - x.x).min(x.y - self.lo.y);
+        if x.y > self.hi.y { inside.min(self.hi.y - x.y) } else { inside }
+    }
+
+    /// The zone of `x`.
+    pub fn zone(&self, x: Vec2) -> Zone {
+        let d = self.depth(x);
+        if d < 0.0 {
+            Zone::Continuum
+        } else if d < self.outer_a {
+            Zone::Outer
+        } else if d < self.outer_a + self.incommunicado_a {
+            Zone::Incommunicado
+        } else if d < self.outer_a + self.incommunicado_a + self.inner_a {
+            Zone::Inner
+        } else {
+            Zone::Atomistic
+        }
+    }
+}
+
+/// Weighted moments of one node's least-squares fit (scratch of `atoms_to_nodes`).
+#[derive(Clone, Copy, Debug, Default)]
+struct Moments {
+    w: f64,
+    d: Vec2,
+    dd: [f64; 3],
+    v: Vec2,
+    dv: [Vec2; 2],
+}
+
+/// Nodal velocities from the atoms `select` (positions `x`, velocities `v`, masses `m`): for
+/// every free node that an atom's grid functions reach, the value at the node of the linear
+/// field fitted to those atoms' velocities by least squares with weights N_i(x_a) m_a; where the
+/// atoms do not fix a linear field (fewer than three, or in a line) their weighted mean. Returns
+/// (node, velocity) in node order; `scratch` is working space (one entry per grid node).
+pub fn atoms_to_nodes(
+    grid: &Grid,
+    x: &[Vec2],
+    v: &[Vec2],
+    m: &[f64],
+    select: &[usize],
+    scratch: &mut Vec<usize>,
+) -> Vec<(usize, Vec2)> {
+    // the nodes touched, in node order, each with its moments
+    let mut touched: Vec<usize> = Vec::new();
+    scratch.clear();
+    scratch.resize(grid.node_count(), usize::MAX);
+    let mut moments: Vec<Moments> = Vec::new();
+    for &a in select {
+        let (weights, count) = grid.hat_weights(x[a]);
+        for &(n, w) in &weights[..count] {
+            if w <= 0.0 {
+                continue;
+            }
+            if scratch[n] == usize::MAX {
+                scratch[n] = moments.len();
+                moments.push(Moments::default());
+                touched.push(n);
+            }
+            let mo = &mut moments[scratch[n]];
+            let wm = w * m[a];
+            let d = x[a] - grid.node_position(n);
+            mo.w += wm;
+            mo.d += d * wm;
+            mo.dd[0] += wm * d.x * d.x;
+            mo.dd[1] += wm * d.x * d.y;
+            mo.dd[2] += wm * d.y * d.y;
+            mo.v += v[a] * wm;
+            mo.dv[0] += v[a] * (wm * d.x);
+            mo.dv[1] += v[a] * (wm * d.y);
+        }
+    }
+    touched.sort_unstable();
+    touched
+        .iter()
+        .map(|&n| {
+            let mo = &moments[scratch[n]];
+            (n, fit_at_node(mo))
+        })
+        .collect()
+}
+
+/// The constant term c of the weighted fit v ≈ c + G d (d = x − x_node): the normal equations
+/// [[W, Dᵀ], [D, DD]] [c; G] = [V; DV] solved by the Schur complement of DD.
+fn fit_at_node(mo: &Moments) -> Vec2 {
+    let mean = mo.v / mo.w;
+    let [a, b, c] = mo.dd;
+    let det = a * c - b * b;
+    // a second moment that cannot be inverted: the atoms lie on a line (or are too few)
+    if det <= 1e-12 * (a + c) * (a + c) {
+        return mean;
+    }
+    let inv = |p: Vec2| Vec2::new(c * p.x - b * p.y, a * p.y - b * p.x) / det;
+    // eliminate G: (W − Dᵀ DD⁻¹ D) c = V − Dᵀ DD⁻¹ DV, per velocity component
+    let dinv = inv(mo.d);
+    let s = mo.w - mo.d.dot(dinv);
+    if s <= 1e-12 * mo.w {
+        return mean;
+    }
+    let rhs =
+        mo.v - Vec2::new(dinv.dot(Vec2::new(mo.dv[0].x, mo.dv[1].x)), dinv.dot(Vec2::new(mo.dv[0].y, mo.dv[1].y)));
+    rhs / s
+}
+
+/// The velocity at `x` interpolated from nodal velocities `node_v` (indexed by node), Å/ps.
+pub fn grid_to_point(grid: &Grid, node_v: &[Vec2], x: Vec2) -> Vec2 {
+    let (weights, count) = grid.hat_weights(x);
+    weights[..count].iter().fold(Vec2::ZERO, |s, &(n, w)| s + node_v[n] * w)
+}
+
+/// Velocities of the atoms `select` averaged over each atom and its neighbours closer than
+/// `radius_a` (Å; 1.2 r0 takes the six nearest neighbours of the triangular lattice), in the
+/// order of `select`. Neighbours are looked for among all atoms; bins of the radius keep the
+/// search linear.
+pub fn averaged_velocities(x: &[Vec2], v: &[Vec2], select: &[usize], radius_a: f64) -> Vec<Vec2> {
+    if x.is_empty() {
+        return Vec::new();
+    }
+    let lo = x.iter().fold(Vec2::splat(f64::MAX), |a, p| a.min(*p));
+    let hi = x.iter().fold(Vec2::splat(f64::MIN), |a, p| a.max(*p));
+    let nb = ((hi - lo) / radius_a).floor();
+    let (nx, ny) = (nb.x as usize + 1, nb.y as usize + 1);
+    let bin = |p: Vec2| {
+        let b = ((p - lo) / radius_a).floor();
+        (b.x as usize).min(nx - 1) + nx * (b.y as usize).min(ny - 1)
+    };
+    // atoms by bin (CSR, increasing index within a bin)
+    let mut start = vec![0usize; nx * ny + 1];
+    for p in x {
+        start[bin(*p) + 1] += 1;
+    }
+    for k in 0..nx * ny {
+        start[k + 1] += start[k];
+    }
+    let mut fill = start.clone();
+    let mut atoms = vec![0usize; x.len()];
+    for (a, p) in x.iter().enumerate() {
+        let b = bin(*p);
+        atoms[fill[b]] = a;
+        fill[b] += 1;
+    }
+    let r2 = radius_a * radius_a;
+    select
+        .iter()
+        .map(|&a| {
+            let b = bin(x[a]);
+            let (bx, by) = ((b % nx) as i64, (b / nx) as i64);
+            let (mut sum, mut count) = (Vec2::ZERO, 0.0);
+            for j in (by - 1).max(0)..=(by + 1).min(ny as i64 - 1) {
+                for i in (bx - 1).max(0)..=(bx + 1).min(nx as i64 - 1) {
+                    let k = i as usize + nx * j as usize;
+                    for &o in &atoms[start[k]..start[k + 1]] {
+                        if (x[o] - x[a]).length_squared() < r2 {
+                            sum += v[o];
+                            count += 1.0;
+                        }
+                    }
+                }
+            }
+            sum / count
+        })
+        .collect()
+}

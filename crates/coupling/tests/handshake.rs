@@ -1,0 +1,114 @@
+//! The handshake pieces: zones, exact transfer of rigid motions and uniform strain rates between
+//! atoms, grid and material points (on a grid with a level interface), and the neighbour
+//! averaging of atom velocities.
+
+use nanoindent_core::rng::Stream;
+use nanoindent_core::{Mat2, TriangularLattice, Vec2};
+use nanoindent_coupling::handshake::{Zone, Zones, atoms_to_nodes, averaged_velocities, grid_to_point};
+use nanoindent_gimp::{Grid, GridShape, NodeKind};
+
+const R0: f64 = 2.44793;
+
+#[test]
+fn zones_follow_the_depth_into_the_atoms() {
+    let z = Zones {
+        lo: Vec2::new(100.0, 50.0),
+        hi: Vec2::new(300.0, 200.0),
+        outer_a: 10.0,
+        incommunicado_a: 12.0,
+        inner_a: 8.0,
+    };
+    assert_eq!(z.zone(Vec2::new(95.0, 150.0)), Zone::Continuum);
+    assert_eq!(z.zone(Vec2::new(105.0, 150.0)), Zone::Outer);
+    assert_eq!(z.zone(Vec2::new(200.0, 65.0)), Zone::Incommunicado);
+    assert_eq!(z.zone(Vec2::new(295.0 - 20.0, 150.0)), Zone::Inner);
+    assert_eq!(z.zone(Vec2::new(200.0, 150.0)), Zone::Atomistic);
+    // the free surface is not an edge of the transition region
+    assert_eq!(z.zone(Vec2::new(200.0, 199.0)), Zone::Atomistic);
+}
+
+/// A triangular crystal rotated by `angle` and strained by `f`, covering 0–120 × 0–100 Å.
+fn crystal(angle: f64, f: Mat2) -> Vec<Vec2> {
+    let lat = TriangularLattice::new(R0);
+    let rot = Mat2::from_angle(angle);
+    let mut x = Vec::new();
+    for j in -80..80 {
+        for i in -80..80 {
+            let p = f * (rot * lat.site(i, j)) + Vec2::new(60.0, 50.0);
+            if p.x >= 0.0 && p.x <= 120.0 && p.y >= 0.0 && p.y <= 100.0 {
+                x.push(p);
+            }
+        }
+    }
+    x
+}
+
+#[test]
+fn rigid_motion_and_uniform_strain_rate_pass_atoms_grid_atoms_exactly() {
+    // two levels: cells of 2 r0 and r0, the interface crossing the crystal
+    let base = GridShape {
+        origin: Vec2::new(-2.0 * 2.0 * R0, -2.0 * 2.0 * R0),
+        h: 2.0 * R0,
+        nx: 34,
+        ny: 30,
+        periodic: [false; 2],
+    };
+    let h0 = base.h;
+    let grid =
+        Grid::refined(base, &[(base.origin + Vec2::new(8.0, 8.0) * h0, base.origin + Vec2::new(20.0, 22.0) * h0)])
+            .unwrap();
+    let (a, b) = (Vec2::new(0.4, -0.9), Mat2::from_cols(Vec2::new(0.011, -0.004), Vec2::new(0.006, -0.008)));
+    let field = |x: Vec2| a + b * x;
+    for angle in [0.0, 0.3, 1.1] {
+        let x = crystal(angle, Mat2::from_cols(Vec2::new(1.01, 0.0), Vec2::new(0.02, 0.99)));
+        let v: Vec<Vec2> = x.iter().map(|p| field(*p)).collect();
+        let m = vec![63.546; x.len()];
+        let all: Vec<usize> = (0..x.len()).collect();
+        let mut scratch = Vec::new();
+        let nodes = atoms_to_nodes(&grid, &x, &v, &m, &all, &mut scratch);
+        let mut checked = 0;
+        let mut node_v = vec![Vec2::ZERO; grid.node_count()];
+        for &(n, vn) in &nodes {
+            assert_eq!(grid.kind[n], NodeKind::Free);
+            node_v[n] = vn;
+            let xn = grid.node_position(n);
+            // nodes whose support the crystal fills (at its edge the atoms may lie in a line,
+            // and the fit falls back to their mean)
+            if !(xn.x > h0 && xn.x < 120.0 - h0 && xn.y > h0 && xn.y < 100.0 - h0) {
+                continue;
+            }
+            assert!((vn - field(xn)).length() < 1e-10, "angle {angle}: node {n} at {xn}: {vn} vs {}", field(xn));
+            checked += 1;
+        }
+        assert!(checked > 400, "{checked} nodes");
+        // back to atoms and to any point inside the covered region: the same field
+        for p in
+            x.iter().filter(|p| p.x > 2.0 * h0 && p.x < 120.0 - 2.0 * h0 && p.y > 2.0 * h0 && p.y < 100.0 - 2.0 * h0)
+        {
+            let back = grid_to_point(&grid, &node_v, *p);
+            assert!((back - field(*p)).length() < 1e-10, "at {p}: {back}");
+        }
+    }
+}
+
+#[test]
+fn neighbour_averaging_keeps_smooth_fields_and_damps_thermal_noise() {
+    let x = crystal(0.2, Mat2::from_cols(Vec2::new(1.02, 0.0), Vec2::new(0.0, 0.98)));
+    let inner: Vec<usize> =
+        (0..x.len()).filter(|&k| x[k].x > 10.0 && x[k].x < 110.0 && x[k].y > 10.0 && x[k].y < 90.0).collect();
+    let (a, b) = (Vec2::new(0.4, -0.9), Mat2::from_cols(Vec2::new(0.011, -0.004), Vec2::new(0.006, -0.008)));
+    let v: Vec<Vec2> = x.iter().map(|p| a + b * *p).collect();
+    let avg = averaged_velocities(&x, &v, &inner, 1.2 * R0);
+    for (k, &i) in inner.iter().enumerate() {
+        // the six neighbours of a (uniformly strained) lattice site are centred on it
+        assert!((avg[k] - v[i]).length() < 1e-12, "atom {i}");
+    }
+    // uncorrelated thermal velocities: the variance drops to a seventh
+    let mut rng = Stream::new(4, 0);
+    let noise: Vec<Vec2> = (0..x.len()).map(|_| Vec2::from(rng.normal_pair())).collect();
+    let avg = averaged_velocities(&x, &noise, &inner, 1.2 * R0);
+    let var = |s: &[Vec2]| s.iter().map(|u| u.length_squared()).sum::<f64>() / (2.0 * s.len() as f64);
+    let before: Vec<Vec2> = inner.iter().map(|&i| noise[i]).collect();
+    let ratio = var(&avg) / var(&before);
+    assert!((ratio - 1.0 / 7.0).abs() < 0.015, "variance ratio {ratio}");
+}
