@@ -2,6 +2,7 @@
 
 Usage: python3 make_validation_figures.py LAMMPS_TXT OURS_K10 FORCE K100 K1000
        python3 make_validation_figures.py --gimp MD_QS GIMP_LEVELS GIMP_UNIFORM GIMP_CAUCHY_BORN
+       python3 make_validation_figures.py --coupled MD COUPLED
 (the first from `nanoindent run tests/data/lammps/indent/nanoindent.toml` with the contact
 settings named in validation.md; the second from the runs of scenarios/check_gimp_vs_md.toml).
 """
@@ -51,6 +52,23 @@ def gimp_figure(md, levels, uniform, cauchy_born):
     fig.savefig("img/gimp_vs_md.png", dpi=120)
 
 
+def coupled_figure(md, coupled):
+    """Coupled MD-GIMP against pure MD of the whole workpiece (paper Fig. 10)."""
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for folder, label, style in [
+        (md, "pure MD, whole workpiece (96,915 atoms)", "k-"),
+        (coupled, "coupled: 12,154 atoms + 22,390 material points", "C3--"),
+    ]:
+        d, l = ours(folder, "load_mean_nN")
+        ax.plot(d, l, style, lw=1.4, label=label)
+    ax.set_xlabel("depth (Å)")
+    ax.set_ylabel("load (nN per layer)")
+    ax.legend()
+    ax.set_title("86.8 nm × 57.8 nm, MD region 28.9 nm × 21.7 nm, R = 7.2 nm, 72 m/s")
+    fig.tight_layout()
+    fig.savefig("img/coupled_vs_md.png", dpi=120)
+
+
 def contact_figures(lmp, k10, force, k100, k1000):
     fig, ax = plt.subplots(figsize=(7, 4.5))
     d, l = lammps(lmp)
@@ -82,5 +100,7 @@ def contact_figures(lmp, k10, force, k100, k1000):
 
 if sys.argv[1] == "--gimp":
     gimp_figure(*sys.argv[2:6])
+elif sys.argv[1] == "--coupled":
+    coupled_figure(*sys.argv[2:4])
 else:
     contact_figures(*sys.argv[1:6])

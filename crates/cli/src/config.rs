@@ -38,8 +38,8 @@ pub struct Config {
     #[serde(default)]
     pub gimp: Gimp,
     /// Coupling settings (used by "coupled").
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub coupling: Option<toml::Table>,
+    #[serde(default)]
+    pub coupling: Coupling,
     /// Discrete dislocations (used by "gimp").
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dislocations: Option<DislocationsConfig>,
@@ -261,6 +261,43 @@ pub enum ContactKind {
     Force,
     /// Repulsive potential K dⁿ/n.
     Potential,
+}
+
+/// `[coupling]`: the handshake between the MD region and the continuum (`method = "coupled"`).
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Coupling {
+    /// Width of the outer zone (atoms driven by the continuum), Å (default two cutoffs).
+    #[serde(default, rename = "outer_width_A", skip_serializing_if = "Option::is_none")]
+    pub outer_width_a: Option<f64>,
+    /// Width of the incommunicado zone, Å (default two cutoffs).
+    #[serde(default, rename = "incommunicado_width_A", skip_serializing_if = "Option::is_none")]
+    pub incommunicado_width_a: Option<f64>,
+    /// Width of the inner zone (material points driven by the atoms), Å (default one cutoff).
+    #[serde(default, rename = "inner_width_A", skip_serializing_if = "Option::is_none")]
+    pub inner_width_a: Option<f64>,
+    /// Average the inner-zone atom velocities over each atom and its six nearest neighbours.
+    #[serde(default = "default_true")]
+    pub velocity_averaging: bool,
+    /// Rate at which the incommunicado atoms' velocities relax towards the continuum's, 1/ps.
+    #[serde(default = "default_band_damping")]
+    pub band_damping_per_ps: f64,
+}
+
+fn default_band_damping() -> f64 {
+    10.0
+}
+
+impl Default for Coupling {
+    fn default() -> Self {
+        Coupling {
+            outer_width_a: None,
+            incommunicado_width_a: None,
+            inner_width_a: None,
+            velocity_averaging: true,
+            band_damping_per_ps: default_band_damping(),
+        }
+    }
 }
 
 /// `[dislocations]`: discrete dislocations in the continuum (superposition method).
@@ -750,7 +787,33 @@ impl Config {
             bail!("md.skin_A = {}: must be 0 or more", md.skin_a);
         }
         if self.method == Method::Coupled {
-            bail!("method = \"coupled\": not available in this version; use method = \"md\" or \"gimp\"");
+            let c = &self.coupling;
+            if !(c.band_damping_per_ps.is_finite() && c.band_damping_per_ps >= 0.0) {
+                bail!("coupling.band_damping_per_ps = {}: must be 0 or more", c.band_damping_per_ps);
+            }
+            for (key, v) in [
+                ("coupling.outer_width_A", c.outer_width_a),
+                ("coupling.incommunicado_width_A", c.incommunicado_width_a),
+                ("coupling.inner_width_A", c.inner_width_a),
+            ] {
+                if let Some(v) = v {
+                    positive(key, v)?;
+                }
+            }
+            for (key, v) in [("md.region_width_nm", md.region_width_nm), ("md.region_height_nm", md.region_height_nm)] {
+                if let Some(v) = v {
+                    positive(key, v)?;
+                }
+            }
+            let (rw, rh) =
+                (md.region_width_nm.unwrap_or(w.width_nm / 3.0), md.region_height_nm.unwrap_or(0.375 * w.height_nm));
+            if rw >= w.width_nm || rh >= w.height_nm - fixed {
+                bail!(
+                    "the MD region ({rw} × {rh} nm, md.region_width_nm × md.region_height_nm) must lie inside the workpiece above its fixed bottom ({} × {} nm)",
+                    w.width_nm,
+                    w.height_nm - fixed
+                );
+            }
         }
         if let Some(d) = &self.dislocations
             && d.enabled

@@ -30,6 +30,8 @@ pub struct ContinuumModel {
     pub tip_x: f64,
     /// Height of the free surface, Å.
     pub surface_y: f64,
+    /// Width of the workpiece (whole coarsest cells), Å.
+    pub width_a: f64,
     /// GIMP time step, ps.
     pub dt_ps: f64,
     /// Layer thickness, Å.
@@ -160,6 +162,7 @@ pub fn build(cfg: &Config) -> Result<(ContinuumModel, serde_json::Value)> {
         motion,
         tip_x,
         surface_y: height,
+        width_a: width,
         dt_ps,
         thickness_a: cfg.material.layer_thickness_a,
     };

@@ -10,6 +10,9 @@ use nanoindent_md::{Atoms, StepHooks};
 
 /// The hooks of one indentation step.
 pub struct IndentHooks<'a> {
+    /// The continuum that drives the outer-zone atoms, with the fraction of its step at this MD
+    /// step's middle (coupled models).
+    pub drive: Option<(&'a crate::coupled::Coupling, f64)>,
     /// Indenter shape (none: no contact).
     pub shape: Option<Shape>,
     /// Tip position during this step (its end-of-step position), Å.
@@ -25,7 +28,10 @@ pub struct IndentHooks<'a> {
 }
 
 impl StepHooks for IndentHooks<'_> {
-    fn pre_kick(&mut self, atoms: &mut Atoms, dt_ps: f64, _step: u64) {
+    fn pre_kick(&mut self, atoms: &mut Atoms, dt_ps: f64, step: u64) {
+        if let Some((coupling, fraction)) = self.drive {
+            coupling.drive(atoms, fraction, dt_ps, step);
+        }
         if let (ContactLaw::Force, Some(shape)) = (self.law, &self.shape) {
             self.load = self.force_contact.pre_kick(shape, self.tip, atoms, dt_ps);
         }
@@ -50,10 +56,21 @@ impl StepHooks for IndentHooks<'_> {
 /// Advances the model by one step; returns (depth after the step in Å, force on the indenter in
 /// eV/Å).
 pub fn step(model: &mut MdModel, force_contact: &mut ForceContact) -> anyhow::Result<(f64, Vec2)> {
+    // coupled: a continuum step at the start of every `substeps` MD steps
+    let mut fraction = 0.0;
+    if let Some(c) = model.coupling.as_mut() {
+        let k = model.sys.step % c.substeps as u64;
+        if k == 0 {
+            c.continuum_step(&model.sys.atoms);
+        }
+        fraction = (k as f64 + 0.5) / c.substeps as f64;
+    }
     let depth = model.motion.advance(model.sys.dt_ps);
+    let tip = model.tip(depth);
     let mut hooks = IndentHooks {
+        drive: model.coupling.as_deref().map(|c| (c, fraction)),
         shape: model.shape,
-        tip: model.tip(depth),
+        tip,
         law: model.law,
         force_contact,
         thermostat: model.thermostat,

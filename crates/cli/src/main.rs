@@ -3,6 +3,7 @@
 mod commands;
 mod config;
 mod continuum;
+mod coupled;
 mod indent;
 mod model;
 

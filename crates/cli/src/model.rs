@@ -32,6 +32,8 @@ pub struct MdModel {
     pub lattice: LatticeProperties,
     /// Indenter shape (none: no indenter).
     pub shape: Option<Shape>,
+    /// The continuum and handshake of a coupled model (`method = "coupled"`).
+    pub coupling: Option<Box<crate::coupled::Coupling>>,
     /// Contact law.
     pub law: ContactLaw,
     /// Indenter motion.
@@ -180,6 +182,7 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
         sys,
         lattice: lat,
         shape,
+        coupling: None,
         law,
         motion,
         tip_x,
@@ -197,7 +200,10 @@ impl MdModel {
     pub fn prepare(&mut self, cfg: &Config) -> Result<()> {
         let rep = fire(&mut self.sys, cfg.relax.force_tolerance_ev_per_a, cfg.relax.max_iterations)?;
         self.relax = Some(rep);
-        self.surface_y = self.sys.atoms.x.iter().map(|p| p.y).fold(f64::MIN, f64::max);
+        // the highest mobile atom (a coupled model's driven atoms reach the surface at its
+        // corners, unrelaxed)
+        let a = &self.sys.atoms;
+        self.surface_y = (0..a.len()).filter(|&k| !a.fixed[k]).map(|k| a.x[k].y).fold(f64::MIN, f64::max);
         let t = &cfg.temperature;
         create_velocities(&mut self.sys.atoms, t.initial_k, t.seed);
         self.sys.compute_forces();
@@ -212,7 +218,8 @@ impl MdModel {
             self.sys.step = 0;
             // the force-based contact would fling out in one step any atom found inside the
             // indenter: start the tip just clear of the highest atom of the thermalised surface
-            self.surface_y = self.sys.atoms.x.iter().map(|p| p.y).fold(self.surface_y, f64::max);
+            let a = &self.sys.atoms;
+            self.surface_y = (0..a.len()).filter(|&k| !a.fixed[k]).map(|k| a.x[k].y).fold(self.surface_y, f64::max);
         }
         Ok(())
     }

@@ -241,6 +241,40 @@ fn without_an_indenter_a_released_dislocation_glides_out_under_its_image_force()
 }
 
 #[test]
+fn the_coupled_model_indents_like_pure_md() {
+    let cfg = root().join("tests/config/good/coupled_small.toml");
+    let (coupled, md) = (tmp("coupled"), tmp("coupled-md"));
+    let sc = run_summary(&cfg, &coupled, &[]);
+    let sm = run_summary(&cfg, &md, &["method=\"md\""]);
+    assert_eq!(sc["method"], "coupled");
+    let drop = |s: &serde_json::Value| s["first_load_drop"]["depth_A"].as_f64().expect("a load drop");
+    let (dc, dm) = (drop(&sc), drop(&sm));
+    assert!((dc - dm).abs() <= 1.0, "first load drop at {dc} Å coupled, {dm} Å pure MD");
+    let curve = |dir: &std::path::Path| -> Vec<(f64, f64)> {
+        let text = std::fs::read_to_string(dir.join("load_depth.csv")).unwrap();
+        text.lines()
+            .skip(1)
+            .map(|l| {
+                let c: Vec<f64> = l.split(',').map(|v| v.parse().unwrap()).collect();
+                (c[2], c[6])
+            })
+            .collect()
+    };
+    let (a, b) = (curve(&coupled), curve(&md));
+    let mut compared = 0;
+    for (p, q) in a.iter().zip(&b) {
+        assert!((p.0 - q.0).abs() < 1e-9, "same depths");
+        if p.0 >= 0.5 && p.0 < dm.min(dc) {
+            assert!((p.1 / q.1 - 1.0).abs() < 0.03, "at {} Å: coupled {} nN, pure MD {} nN", p.0, p.1, q.1);
+            compared += 1;
+        }
+    }
+    assert!(compared > 10, "{compared} depths compared");
+    std::fs::remove_dir_all(&coupled).ok();
+    std::fs::remove_dir_all(&md).ok();
+}
+
+#[test]
 fn equilibration_starts_the_indentation_at_the_initial_temperature() {
     let out = tmp("equil");
     let sets = [

@@ -121,6 +121,30 @@ impl Points {
         }
     }
 
+    /// Keeps the points for which `keep(index)` holds (in order).
+    pub fn retain(&mut self, keep: impl Fn(usize) -> bool) {
+        let mask: Vec<bool> = (0..self.len()).map(keep).collect();
+        fn filter<T>(v: &mut Vec<T>, mask: &[bool]) {
+            let mut k = 0;
+            v.retain(|_| {
+                k += 1;
+                mask[k - 1]
+            });
+        }
+        filter(&mut self.x, &mask);
+        filter(&mut self.v, &mask);
+        filter(&mut self.mass, &mask);
+        filter(&mut self.area0, &mask);
+        filter(&mut self.area, &mask);
+        filter(&mut self.stress, &mask);
+        filter(&mut self.strain, &mask);
+        filter(&mut self.def_grad, &mask);
+        filter(&mut self.half_width, &mask);
+        filter(&mut self.external_force, &mask);
+        filter(&mut self.level, &mask);
+        filter(&mut self.surface, &mask);
+    }
+
     /// Number of points.
     pub fn len(&self) -> usize {
         self.x.len()

@@ -55,7 +55,6 @@ const REGULAR: u32 = u32::MAX;
 struct Irregular {
     offsets: Vec<usize>,
     entries: Vec<Weight>,
-    scratch: Vec<(usize, f64, Vec2)>,
 }
 
 /// Node rows per stripe. A point touches the three node rows from its stencil's first row, so a
@@ -110,6 +109,9 @@ pub struct Solver {
     /// Viscous damping of the nodal velocities (force −α m v), 1/ps; zero for elastodynamics, a
     /// positive value settles a quasi-static problem.
     pub damping_per_ps: f64,
+    /// Per-node damping α (1/ps) that replaces `damping_per_ps` when not empty (one entry per
+    /// node), for a damping band.
+    pub node_damping: Vec<f64>,
     /// Map the point stresses to the nodes every step, for `stress_at`.
     pub track_nodal_stress: bool,
     /// Extra velocities of some nodes for the contact test (global node, Å/ps, sorted by node):
@@ -148,6 +150,7 @@ impl Solver {
             v_new: Vec::new(),
             hyperelastic: None,
             damping_per_ps: 0.0,
+            node_damping: Vec::new(),
             track_nodal_stress: false,
             contact_velocity_offset: Vec::new(),
         }
@@ -210,18 +213,36 @@ impl Solver {
                 *s = Stencil { first: [fx, fy], wx, wy, level: k as u32, irregular: if regular { REGULAR } else { 0 } };
             },
         );
-        // composite weights for the points at level interfaces, serially in point order
+        // composite weights for the points at level interfaces: computed in parallel in chunks
+        // of points, laid out in point order
         let irr = &mut self.irregular;
         irr.offsets.clear();
         irr.entries.clear();
         irr.offsets.push(0);
         if multilevel {
-            for (k, s) in self.stencils.iter_mut().enumerate() {
-                if s.irregular != REGULAR {
-                    s.irregular = (irr.offsets.len() - 1) as u32;
-                    composite_weights(grid, p.x[k], p.half_width[k], &mut irr.scratch, &mut irr.entries);
-                    irr.offsets.push(irr.entries.len());
-                }
+            let at: Vec<usize> = (0..p.len()).filter(|&k| self.stencils[k].irregular != REGULAR).collect();
+            let chunks: Vec<(Vec<usize>, Vec<Weight>)> = at
+                .par_chunks(256)
+                .map(|chunk| {
+                    let (mut ends, mut entries, mut scratch) =
+                        (Vec::with_capacity(chunk.len()), Vec::new(), Vec::new());
+                    for &k in chunk {
+                        composite_weights(grid, p.x[k], p.half_width[k], &mut scratch, &mut entries);
+                        ends.push(entries.len());
+                    }
+                    (ends, entries)
+                })
+                .collect();
+            let mut row = 0;
+            for (ends, entries) in chunks {
+                let base = irr.entries.len();
+                irr.offsets.extend(ends.iter().map(|e| base + e));
+                irr.entries.extend(entries);
+                row += ends.len();
+            }
+            debug_assert_eq!(row, at.len());
+            for (r, &k) in at.iter().enumerate() {
+                self.stencils[k].irregular = r as u32;
             }
         }
         self.bucket_stripes();
@@ -532,7 +553,8 @@ impl Solver {
             if gr.fixed[n] {
                 *vn = gr.fixed_velocity[n];
             } else if m > cutoff {
-                *vn = gr.velocity[n] * (1.0 - damping * dt) + gr.force[n] * (accel * dt / m);
+                let alpha = if self.node_damping.is_empty() { damping } else { self.node_damping[n] };
+                *vn = gr.velocity[n] * (1.0 - alpha * dt) + gr.force[n] * (accel * dt / m);
             }
         }
         self.contact(&mut v_new, dt);

@@ -69,6 +69,21 @@ pub fn check(a: CheckArgs) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&described)?);
         return Ok(());
     }
+    if cfg.method == Method::Coupled {
+        let (model, derived) = crate::coupled::build(&cfg)?;
+        let c = model.coupling.as_ref().expect("a coupled model");
+        let mut out = serde_json::to_value(&derived)?;
+        out["method"] = "coupled".into();
+        out["points"] = c.solver.points.len().into();
+        out["driven_atoms"] = c.outer.len().into();
+        out["continuum_timestep_fs"] = (c.dt_ps * 1e3).into();
+        out["zones_A"] = serde_json::json!({
+            "outer": c.zones.outer_a, "incommunicado": c.zones.incommunicado_a, "inner": c.zones.inner_a,
+            "md_region": [[c.zones.lo.x, c.zones.lo.y], [c.zones.hi.x, c.zones.hi.y]],
+        });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+        return Ok(());
+    }
     let (_, derived) = build(&cfg)?;
     println!("{}", serde_json::to_string_pretty(&derived)?);
     Ok(())
@@ -229,7 +244,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     if cfg.method == Method::Gimp {
         return run_continuum(cfg, a.out.as_deref());
     }
-    let (mut model, derived) = build(&cfg)?;
+    let (mut model, derived) = if cfg.method == Method::Coupled { crate::coupled::build(&cfg)? } else { build(&cfg)? };
     let dir = output_dir(a.out.as_deref(), &cfg.output.dir)?;
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
     nanoindent_io::write_atomic(&dir.join("config.toml"), cfg.to_toml().as_bytes())?;
@@ -311,8 +326,11 @@ pub fn run(a: RunArgs) -> Result<()> {
     let drop = drop_index.map(|k| serde_json::json!({"depth_A": curve[k].0, "load_nN": curve[k].1}));
     let atom_steps = model.sys.atoms.len() as f64 * total_steps as f64 / loop_s;
     let summary = serde_json::json!({
-        "method": "md",
+        "method": if model.coupling.is_some() { "coupled" } else { "md" },
         "atoms": model.sys.atoms.len(),
+        "points": model.coupling.as_ref().map(|c| c.solver.points.len()),
+        "continuum_and_handshake_wall_s": model.coupling.as_ref().map(|c| c.seconds.get()),
+        "time_loop_wall_s": loop_s,
         "steps": total_steps,
         "timestep_fs": cfg.md.timestep_fs,
         "max_load_nN": max_load,
