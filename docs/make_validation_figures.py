@@ -57,7 +57,7 @@ def coupled_figure(md, coupled):
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for folder, label, style in [
         (md, "pure MD, whole workpiece (96,915 atoms)", "k-"),
-        (coupled, "coupled: 12,154 atoms + 22,390 material points", "C3--"),
+        (coupled, "coupled: 12,154 atoms + 26,728 material points", "C3--"),
     ]:
         d, l = ours(folder, "load_mean_nN")
         ax.plot(d, l, style, lw=1.4, label=label)

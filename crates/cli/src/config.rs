@@ -270,7 +270,7 @@ pub struct Coupling {
     /// Width of the outer zone (atoms driven by the continuum), Å (default two cutoffs).
     #[serde(default, rename = "outer_width_A", skip_serializing_if = "Option::is_none")]
     pub outer_width_a: Option<f64>,
-    /// Width of the incommunicado zone, Å (default two cutoffs).
+    /// Width of the incommunicado zone, Å (default four cutoffs).
     #[serde(default, rename = "incommunicado_width_A", skip_serializing_if = "Option::is_none")]
     pub incommunicado_width_a: Option<f64>,
     /// Width of the inner zone (material points driven by the atoms), Å (default one cutoff).

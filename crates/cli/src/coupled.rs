@@ -122,7 +122,7 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
         lo,
         hi,
         outer_a: c.outer_width_a.unwrap_or(2.0 * rc),
-        incommunicado_a: c.incommunicado_width_a.unwrap_or(2.0 * rc),
+        incommunicado_a: c.incommunicado_width_a.unwrap_or(4.0 * rc),
         inner_a: c.inner_width_a.unwrap_or(rc),
     };
     if lo.x < 0.0 || hi.x > width || lo.y < 0.0 {
@@ -349,5 +349,46 @@ mod tests {
         let (atoms, points) = (worst(&rest.0, &moving.0), worst(&rest.1, &moving.1));
         // (what is left is the relaxation's last 1e-9 eV/Å meeting the points' cell crossings)
         assert!(atoms < 1e-8 && points < 1e-8, "atoms off by {atoms:e}, points by {points:e} Å/ps");
+    }
+
+    /// A longitudinal pulse (velocity the derivative of a Gaussian of 1/e half-width `width_a`
+    /// in y, so that it carries no momentum) launched in the atomistic core at 0 K: the fraction
+    /// of its energy still in the MD region 1.6 to 2.1 ps later (both halves have left by then,
+    /// and what the continuum's fixed bottom reflects is not yet back), taken as twice the mean
+    /// kinetic energy of the mobile atoms over that time (kinetic and potential energy are
+    /// equal in a travelling wave) over the initial kinetic energy.
+    fn pulse_left_behind(width_a: f64) -> f64 {
+        let mut model = small("[run]\nduration_ps = 10.0\n");
+        let c = model.coupling.as_ref().unwrap();
+        let (lo, hi) = (c.zones.lo - c.offset, c.zones.hi - c.offset);
+        let yc = 0.5 * (lo.y + (hi.y - 10.0 * model.lattice.r0_a));
+        let a = &mut model.sys.atoms;
+        for k in 0..a.len() {
+            if !a.fixed[k] {
+                let u = (a.x[k].y - yc) / width_a;
+                a.v[k] = Vec2::new(0.0, -0.1 * u * (-u * u).exp());
+            }
+        }
+        let ke0 = nanoindent_md::integrate::kinetic_energy(&model.sys.atoms);
+        let mut contact = ForceContact::new(model.sys.atoms.len());
+        let (mut sum, mut n) = (0.0, 0.0);
+        for k in 0..1050 {
+            step(&mut model, &mut contact).unwrap();
+            if k >= 800 {
+                sum += nanoindent_md::integrate::kinetic_energy(&model.sys.atoms);
+                n += 1.0;
+            }
+        }
+        2.0 * sum / n / ke0
+    }
+
+    #[test]
+    fn an_elastic_pulse_leaves_the_md_region_into_the_continuum() {
+        // half-widths 8 and 16 Å: dominant wavelengths 4.4 × that, 15 and 29 cells of r0
+        for width in [8.0, 16.0] {
+            let left = pulse_left_behind(width);
+            println!("pulse of half-width {width} Å: {left:.4} of its energy left in the MD region after 1.6-2.1 ps");
+            assert!(left < 0.05, "half-width {width} Å: {left} left");
+        }
     }
 }
