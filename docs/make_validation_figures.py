@@ -33,40 +33,44 @@ def lammps(path):
     return d, l
 
 
-def gimp_figure(md, levels, uniform, cauchy_born):
-    """Continuum against MD, quasi-static."""
+def load_figure(series, title, path):
+    """Mean load against depth of several run folders: (folder, label, style) each."""
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    for folder, label, style in [
-        (md, "MD (96,915 atoms)", "k-"),
-        (levels, "GIMP linear, 4 levels, cells 8 r0 to r0 (51,840 points)", "C3-"),
-        (cauchy_born, "GIMP Cauchy–Born, the same grid", "C2-"),
-        (uniform, "GIMP linear, 1 level, cells 2 r0 (84,728 points)", "C0--"),
-    ]:
+    for folder, label, style in series:
         d, l = ours(folder, "load_mean_nN")
         ax.plot(d, l, style, lw=1.4, label=label)
     ax.set_xlabel("depth (Å)")
     ax.set_ylabel("load (nN per layer)")
     ax.legend()
-    ax.set_title("86.8 nm × 57.8 nm workpiece, cylinder R = 7.2 nm, 7.2 m/s, ZJW04")
+    ax.set_title(title)
     fig.tight_layout()
-    fig.savefig("img/gimp_vs_md.png", dpi=120)
+    fig.savefig(path, dpi=120)
+
+
+def gimp_figure(md, levels, uniform, cauchy_born):
+    """Continuum against MD, quasi-static."""
+    load_figure(
+        [
+            (md, "MD (96,915 atoms)", "k-"),
+            (levels, "GIMP linear, 4 levels, cells 8 r0 to r0 (51,840 points)", "C3-"),
+            (cauchy_born, "GIMP Cauchy–Born, the same grid", "C2-"),
+            (uniform, "GIMP linear, 1 level, cells 2 r0 (84,728 points)", "C0--"),
+        ],
+        "86.8 nm × 57.8 nm workpiece, cylinder R = 7.2 nm, 7.2 m/s, ZJW04",
+        "img/gimp_vs_md.png",
+    )
 
 
 def coupled_figure(md, coupled):
     """Coupled MD-GIMP against pure MD of the whole workpiece (paper Fig. 10)."""
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    for folder, label, style in [
-        (md, "pure MD, whole workpiece (96,915 atoms)", "k-"),
-        (coupled, "coupled: 12,154 atoms + 26,728 material points", "C3--"),
-    ]:
-        d, l = ours(folder, "load_mean_nN")
-        ax.plot(d, l, style, lw=1.4, label=label)
-    ax.set_xlabel("depth (Å)")
-    ax.set_ylabel("load (nN per layer)")
-    ax.legend()
-    ax.set_title("86.8 nm × 57.8 nm, MD region 28.9 nm × 21.7 nm, R = 7.2 nm, 72 m/s")
-    fig.tight_layout()
-    fig.savefig("img/coupled_vs_md.png", dpi=120)
+    load_figure(
+        [
+            (md, "pure MD, whole workpiece (96,915 atoms)", "k-"),
+            (coupled, "coupled: 12,154 atoms + 26,728 material points", "C3--"),
+        ],
+        "86.8 nm × 57.8 nm, MD region 28.9 nm × 21.7 nm, R = 7.2 nm, 72 m/s",
+        "img/coupled_vs_md.png",
+    )
 
 
 def contact_figures(lmp, k10, force, k100, k1000):
