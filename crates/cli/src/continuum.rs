@@ -348,23 +348,28 @@ impl ContinuumModel {
         )
     }
 
-    /// Writes the material points as a `.vtu` file: velocity (Å/ps), stress of the layer
-    /// (eV/Å², xx yy xy) and grid level.
+    /// Writes the material points as a `.vtu` file (see `write_points`).
     pub fn write_points(&self, path: &std::path::Path) -> std::io::Result<()> {
-        use nanoindent_io::vtk::{Field, write_vtu};
-        let p = &self.solver.points;
-        let xy: Vec<[f64; 2]> = p.x.iter().map(|x| [x.x, x.y]).collect();
-        let vel: Vec<f64> = p.v.iter().flat_map(|v| [v.x, v.y]).collect();
-        let stress: Vec<f64> = p.stress.iter().flat_map(|s| [s.xx, s.yy, s.xy]).collect();
-        let level: Vec<f64> = p.level.iter().map(|&l| l as f64).collect();
-        write_vtu(
-            path,
-            &xy,
-            &[
-                Field { name: "velocity_A_per_ps", components: 2, values: &vel },
-                Field { name: "stress_eV_per_A2", components: 3, values: &stress },
-                Field { name: "level", components: 1, values: &level },
-            ],
-        )
+        write_points(&self.solver, path)
     }
+}
+
+/// Writes the material points of `solver` as a `.vtu` file: velocity (Å/ps), stress of the layer
+/// (eV/Å², xx yy xy) and grid level.
+pub fn write_points(solver: &Solver, path: &std::path::Path) -> std::io::Result<()> {
+    use nanoindent_io::vtk::{Field, write_vtu};
+    let p = &solver.points;
+    let xy: Vec<[f64; 2]> = p.x.iter().map(|x| [x.x, x.y]).collect();
+    let vel: Vec<f64> = p.v.iter().flat_map(|v| [v.x, v.y]).collect();
+    let stress: Vec<f64> = p.stress.iter().flat_map(|s| [s.xx, s.yy, s.xy]).collect();
+    let level: Vec<f64> = p.level.iter().map(|&l| l as f64).collect();
+    write_vtu(
+        path,
+        &xy,
+        &[
+            Field { name: "velocity_A_per_ps", components: 2, values: &vel },
+            Field { name: "stress_eV_per_A2", components: 3, values: &stress },
+            Field { name: "level", components: 1, values: &level },
+        ],
+    )
 }

@@ -270,6 +270,8 @@ fn the_coupled_model_indents_like_pure_md() {
         }
     }
     assert!(compared > 10, "{compared} depths compared");
+    // the continuum is written beside the atoms
+    assert!(coupled.join("points.pvd").exists() && coupled.join("atoms.lammpstrj").exists());
     std::fs::remove_dir_all(&coupled).ok();
     std::fs::remove_dir_all(&md).ok();
 }

@@ -214,19 +214,22 @@ fn curve_summary(curve: &[(f64, f64)]) -> (f64, f64, Option<usize>) {
 fn dump(model: &MdModel, w: &mut DumpWriter) -> Result<()> {
     let a = &model.sys.atoms;
     let csp = centro_symmetry(a, &model.sys.nlist, model.lattice.r0_a);
+    // a coupled model's atoms in the workpiece frame, where its continuum is
+    let shift = model.coupling.as_ref().map_or(nanoindent_core::Vec2::ZERO, |c| c.offset);
     let rows: Vec<Vec<f64>> = (0..a.len())
         .map(|k| {
             let ty = if a.fixed[k] { 2.0 } else { 1.0 };
-            vec![a.id[k] as f64, ty, a.x[k].x, a.x[k].y, 0.0, a.v[k].x, a.v[k].y, a.energy[k], csp[k]]
+            let x = a.x[k] + shift;
+            vec![a.id[k] as f64, ty, x.x, x.y, 0.0, a.v[k].x, a.v[k].y, a.energy[k], csp[k]]
         })
         .collect();
     let bx = &model.sys.bx;
-    let (ylo, yhi) = a.x.iter().fold((f64::MAX, f64::MIN), |(l, h), p| (l.min(p.y), h.max(p.y)));
+    let (ylo, yhi) = a.x.iter().fold((f64::MAX, f64::MIN), |(l, h), p| (l.min(p.y + shift.y), h.max(p.y + shift.y)));
     let xb = if bx.periodic[0] { "pp" } else { "ss" };
     let (xlo, xhi) = if bx.periodic[0] {
         (bx.lo.x, bx.hi.x)
     } else {
-        a.x.iter().fold((f64::MAX, f64::MIN), |(l, h), p| (l.min(p.x), h.max(p.x)))
+        a.x.iter().fold((f64::MAX, f64::MIN), |(l, h), p| (l.min(p.x + shift.x), h.max(p.x + shift.x)))
     };
     w.frame(
         model.sys.step,
@@ -286,6 +289,12 @@ pub fn run(a: RunArgs) -> Result<()> {
     model.sys.options.per_atom_energy = true;
     model.sys.compute_forces();
     dump(&model, &mut dumps)?;
+    // a coupled model's continuum: ParaView frames with the atom frames
+    let mut point_frames: Vec<(f64, String)> = Vec::new();
+    if let Some(c) = &model.coupling {
+        crate::continuum::write_points(&c.solver, &dir.join("points_000000.vtu"))?;
+        point_frames.push((0.0, "points_000000.vtu".to_string()));
+    }
     let mut force_contact = ForceContact::new(model.sys.atoms.len());
     let mut progress = Progress::new(total_steps, tty);
     let mut curve: Vec<(f64, f64)> = Vec::new();
@@ -318,6 +327,15 @@ pub fn run(a: RunArgs) -> Result<()> {
         }
         if dump_now {
             dump(&model, &mut dumps)?;
+            if let Some(c) = &model.coupling {
+                let name = format!("points_{s:06}.vtu");
+                crate::continuum::write_points(&c.solver, &dir.join(&name))?;
+                point_frames.push((time, name));
+                nanoindent_io::write_atomic(
+                    &dir.join("points.pvd"),
+                    nanoindent_io::vtk::pvd_text(&point_frames).as_bytes(),
+                )?;
+            }
         }
     }
     progress.finish();
