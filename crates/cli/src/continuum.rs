@@ -130,7 +130,7 @@ pub fn build(cfg: &Config) -> Result<(ContinuumModel, serde_json::Value)> {
             })
         })
         .collect();
-    let described = serde_json::json!({
+    let mut described = serde_json::json!({
         "method": "gimp",
         "material": if g.material == ContinuumMaterial::CauchyBorn { "cauchy-born" } else { "linear" },
         "width_A": width,
@@ -145,7 +145,6 @@ pub fn build(cfg: &Config) -> Result<(ContinuumModel, serde_json::Value)> {
         "steps": steps,
     });
     let dd = build_dislocations(cfg, &mut solver, geo.r0_a, width, height, fixed_a)?;
-    let mut described = described;
     if let Some(dd) = &dd {
         described["dislocations"] = serde_json::json!({
             "initial": dd.set.list.len(),

@@ -70,7 +70,9 @@ pub struct Coupling {
     node_v: Vec<Vec2>,
     scratch: Vec<usize>,
     fit_x: Vec<Vec2>,
+    /// Masses of the fit atoms and their indices 0…n in the fit arrays.
     fit_m: Vec<f64>,
+    fit_order: Vec<usize>,
     /// Atom positions at the last continuum step, and the mean velocities since.
     prev_x: Vec<Vec2>,
     step_v: Vec<Vec2>,
@@ -166,6 +168,7 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
     }
 
     let n_nodes = solver.grid.node_count();
+    let n_fit = fit_atoms.len();
     md.coupling = Some(Box::new(Coupling {
         dt_ps: cfg.gimp.md_steps_per_step as f64 * md.sys.dt_ps,
         substeps: cfg.gimp.md_steps_per_step,
@@ -188,7 +191,8 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
         node_v: vec![Vec2::ZERO; n_nodes],
         scratch: Vec::new(),
         fit_x: Vec::new(),
-        fit_m: Vec::new(),
+        fit_m: vec![md.sys.atoms.mass_amu; n_fit],
+        fit_order: (0..n_fit).collect(),
         prev_x: Vec::new(),
         step_v: Vec::new(),
     }));
@@ -219,10 +223,7 @@ impl Coupling {
         } else {
             self.fit_atoms.iter().map(|&k| self.step_v[k]).collect()
         };
-        self.fit_m.clear();
-        self.fit_m.resize(self.fit_atoms.len(), atoms.mass_amu);
-        let all: Vec<usize> = (0..self.fit_atoms.len()).collect();
-        let nodes = atoms_to_nodes(&self.solver.grid, &self.fit_x, &v, &self.fit_m, &all, &mut self.scratch);
+        let nodes = atoms_to_nodes(&self.solver.grid, &self.fit_x, &v, &self.fit_m, &self.fit_order, &mut self.scratch);
         self.node_v.iter_mut().for_each(|u| *u = Vec2::ZERO);
         for &(n, u) in &nodes {
             self.node_v[n] = u;

@@ -145,6 +145,8 @@ pub struct Dislocations {
     /// Opposite dislocations on one plane closer than this annihilate, Å.
     pub annihilation_a: f64,
     next_id: u64,
+    /// The summed fields of the current step (scratch of `step`).
+    sum: FieldSum,
 }
 
 impl Dislocations {
@@ -160,6 +162,7 @@ impl Dislocations {
             sources: Vec::new(),
             annihilation_a: 6.0 * r0_a,
             next_id: 0,
+            sum: FieldSum::default(),
         }
     }
 
@@ -189,26 +192,11 @@ impl Dislocations {
         (self.systems[d.slip].s * d.cut, d.sign * d.cut * self.burgers_a)
     }
 
-    /// The summed infinite-medium stress at `x` of every dislocation that has a field (in the
-    /// continuum or exited), except the one at index `skip`, eV/Å².
-    pub fn tilde_stress(&self, x: Vec2, skip: Option<usize>) -> Sym2 {
-        let mut s = Sym2::ZERO;
-        for (k, d) in self.list.iter().enumerate() {
-            if Some(k) == skip || d.state == State::Md {
-                continue;
-            }
-            let (dir, b) = self.frame(d);
-            s += self.medium.stress(d.x, dir, b, x);
-        }
-        s
-    }
-
-    /// The stress fields of every dislocation that has one, gathered for evaluation at many
-    /// points (`FieldSum::stress` equals `tilde_stress(x, None)`; at a core it is the stress of
-    /// the others, as a dislocation's own stress vanishes there).
+    /// The summed infinite-medium stress fields of every dislocation that has one (in the
+    /// continuum or exited), gathered for evaluation at many points; at a core `FieldSum::stress`
+    /// is the stress of the others, as a dislocation's own stress vanishes there.
     pub fn field_sum(&self, out: &mut FieldSum) {
-        let dirs: Vec<Vec2> = self.systems.iter().map(|s| s.s).collect();
-        out.reset(&self.medium, &dirs);
+        out.reset(&self.medium, &self.systems.map(|s| s.s));
         for d in self.list.iter().filter(|d| d.state != State::Md) {
             out.push(d.slip, d.x, self.medium.d(d.sign * self.burgers_a));
         }
@@ -255,7 +243,7 @@ impl Dislocations {
         assert_eq!(hat.len(), needed, "one hat stress per dislocation in the continuum and per source");
         let mut events = Events::default();
         // forces at the positions of the start of the step
-        let mut sum = FieldSum::default();
+        let mut sum = std::mem::take(&mut self.sum);
         self.field_sum(&mut sum);
         let mut q = 0;
         let mut moves = Vec::with_capacity(self.list.len());
@@ -273,6 +261,7 @@ impl Dislocations {
         }
         let source_stress: Vec<f64> =
             self.sources.iter().enumerate().map(|(j, s)| self.resolved(hat[q + j] + sum.stress(s.x), s.slip)).collect();
+        self.sum = sum;
         // glide
         for (k, &dx) in moves.iter().enumerate() {
             let d = self.list[k];

@@ -53,6 +53,8 @@ const REGULAR: u32 = u32::MAX;
 /// Composite weights of the points at level interfaces (CSR rows in point order).
 #[derive(Clone, Debug, Default)]
 struct Irregular {
+    /// The points with composite weights, in increasing index (row r is `points[r]`).
+    points: Vec<u32>,
     offsets: Vec<usize>,
     entries: Vec<Weight>,
 }
@@ -64,7 +66,7 @@ struct Irregular {
 const STRIPE_ROWS: i64 = 4;
 
 /// Points with tensor-product stencils bucketed by level and stripe (CSR), each bucket in
-/// increasing point index; the points at level interfaces apart, mapped serially after them.
+/// increasing point index (the points at level interfaces are in `Irregular`).
 #[derive(Clone, Debug, Default)]
 struct Stripes {
     offsets: Vec<usize>,
@@ -73,8 +75,6 @@ struct Stripes {
     levels: Vec<(usize, usize, bool)>,
     /// Fill positions while bucketing (scratch).
     fill: Vec<usize>,
-    /// Points with composite weights, in increasing index.
-    irregular: Vec<u32>,
 }
 
 /// A GIMP model: grid, points, material and scheme.
@@ -220,30 +220,31 @@ impl Solver {
         irr.entries.clear();
         irr.offsets.push(0);
         if multilevel {
-            let at: Vec<usize> = (0..p.len()).filter(|&k| self.stencils[k].irregular != REGULAR).collect();
-            let chunks: Vec<(Vec<usize>, Vec<Weight>)> = at
+            irr.points.clear();
+            irr.points.extend((0..p.len() as u32).filter(|&k| self.stencils[k as usize].irregular != REGULAR));
+            let chunks: Vec<(Vec<usize>, Vec<Weight>)> = irr
+                .points
                 .par_chunks(256)
                 .map(|chunk| {
                     let (mut ends, mut entries, mut scratch) =
                         (Vec::with_capacity(chunk.len()), Vec::new(), Vec::new());
                     for &k in chunk {
-                        composite_weights(grid, p.x[k], p.half_width[k], &mut scratch, &mut entries);
+                        composite_weights(grid, p.x[k as usize], p.half_width[k as usize], &mut scratch, &mut entries);
                         ends.push(entries.len());
                     }
                     (ends, entries)
                 })
                 .collect();
-            let mut row = 0;
             for (ends, entries) in chunks {
                 let base = irr.entries.len();
                 irr.offsets.extend(ends.iter().map(|e| base + e));
                 irr.entries.extend(entries);
-                row += ends.len();
             }
-            debug_assert_eq!(row, at.len());
-            for (r, &k) in at.iter().enumerate() {
-                self.stencils[k].irregular = r as u32;
+            for (r, &k) in irr.points.iter().enumerate() {
+                self.stencils[k as usize].irregular = r as u32;
             }
+        } else {
+            irr.points.clear();
         }
         self.bucket_stripes();
     }
@@ -280,13 +281,8 @@ impl Solver {
         let mut offsets = std::mem::take(&mut st.offsets);
         offsets.clear();
         offsets.resize(buckets + 1, 0);
-        st.irregular.clear();
-        for (p, s) in self.stencils.iter().enumerate() {
-            if s.irregular == REGULAR {
-                offsets[bucket_of(s) + 1] += 1;
-            } else {
-                st.irregular.push(p as u32);
-            }
+        for s in self.stencils.iter().filter(|s| s.irregular == REGULAR) {
+            offsets[bucket_of(s) + 1] += 1;
         }
         for k in 0..buckets {
             offsets[k + 1] += offsets[k];
@@ -306,7 +302,7 @@ impl Solver {
     /// Calls `work(p)` for every point: level by level, the stripes of one colour in parallel,
     /// then the other; then the points at level interfaces one by one. Within `work`, a point may
     /// write to the nodes of its stencil.
-    fn for_points_striped(stripes: &Stripes, work: impl Fn(usize) + Sync) {
+    fn for_points_striped(stripes: &Stripes, irr: &Irregular, work: impl Fn(usize) + Sync) {
         use rayon::prelude::*;
         let bucket = |b: usize| &stripes.points[stripes.offsets[b]..stripes.offsets[b + 1]];
         for &(first, n, serial) in &stripes.levels {
@@ -322,7 +318,7 @@ impl Solver {
                 });
             }
         }
-        for &p in &stripes.irregular {
+        for &p in &irr.points {
             work(p as usize);
         }
     }
@@ -428,7 +424,7 @@ impl Solver {
             SharedMut::new(&mut grid.stress_mass),
             &self.stencils,
         );
-        Self::for_points_striped(&self.stripes, |p| {
+        Self::for_points_striped(&self.stripes, irr, |p| {
             let (m, v) = (pts.mass[p], pts.v[p]);
             if track {
                 let ms = pts.stress[p] * m;
@@ -486,7 +482,7 @@ impl Solver {
         let (grid, pts, irr) = (&mut self.grid, &self.points, &self.irregular);
         let levels = &grid.levels;
         let (force, stencils) = (SharedMut::new(&mut grid.force), &self.stencils);
-        Self::for_points_striped(&self.stripes, |p| {
+        Self::for_points_striped(&self.stripes, irr, |p| {
             let (a, sig, ext) = (pts.area[p], pts.stress[p], pts.external_force[p]);
             Self::for_nodes(levels, irr, &stencils[p], |n, w, grad| {
                 // SAFETY: stripes of one colour touch disjoint node rows (see STRIPE_ROWS).
@@ -574,7 +570,7 @@ impl Solver {
                 SharedMut::new(&mut pts.x),
                 &self.stencils,
             );
-            Self::for_points_striped(&self.stripes, |p| {
+            Self::for_points_striped(&self.stripes, irr, |p| {
                 let s = &stencils[p];
                 let (mut dv, mut vg) = (Vec2::ZERO, Vec2::ZERO);
                 Self::for_nodes(levels, irr, s, |n, w, _| {
