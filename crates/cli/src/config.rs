@@ -279,13 +279,45 @@ pub struct Coupling {
     /// Average the inner-zone atom velocities over each atom and its six nearest neighbours.
     #[serde(default = "default_true")]
     pub velocity_averaging: bool,
+    /// Radius of that average, Å (default 1.2 r0: the atom and its six nearest neighbours; a
+    /// larger radius takes further shells).
+    #[serde(default, rename = "averaging_radius_A", skip_serializing_if = "Option::is_none")]
+    pub averaging_radius_a: Option<f64>,
     /// Rate at which the incommunicado atoms' velocities relax towards the continuum's, 1/ps.
     #[serde(default = "default_band_damping")]
     pub band_damping_per_ps: f64,
+    /// Window of the moving time average of the inner-zone atoms' motion handed to the grid,
+    /// ps: their displacement over the window divided by it (0: over the last continuum step
+    /// alone, the paper's scheme). Filters thermal vibrations out of what the continuum sees.
+    #[serde(default, rename = "time_average_ps")]
+    pub time_average_ps: f64,
+    /// Kinematic viscosity of the continuum (a Kelvin–Voigt term 2 ρ ν sym ∇v in its stress),
+    /// Å²/ps (0: none). It damps waves of wavenumber k at the rate ν k²: it drains the grid-scale
+    /// noise that the atoms' thermal motion feeds into the continuum at finite temperature and
+    /// leaves the smooth motion of an indentation alone.
+    #[serde(default = "default_continuum_viscosity", rename = "continuum_viscosity_A2_per_ps")]
+    pub continuum_viscosity_a2_per_ps: f64,
+    /// MD steps between checks of the detection band (0: no band).
+    #[serde(default = "default_detection_every")]
+    pub detection_every_steps: u64,
+    /// A band triangle holds a dislocation when its strain is within this fraction of a slip
+    /// strain's norm of it (and nearer to it than to zero).
+    #[serde(default = "default_detection_tolerance")]
+    pub detection_tolerance: f64,
+}
+
+fn default_detection_every() -> u64 {
+    10
+}
+fn default_detection_tolerance() -> f64 {
+    0.3
 }
 
 fn default_band_damping() -> f64 {
     10.0
+}
+fn default_continuum_viscosity() -> f64 {
+    30.0
 }
 
 impl Default for Coupling {
@@ -295,7 +327,12 @@ impl Default for Coupling {
             incommunicado_width_a: None,
             inner_width_a: None,
             velocity_averaging: true,
+            averaging_radius_a: None,
             band_damping_per_ps: default_band_damping(),
+            time_average_ps: 0.0,
+            continuum_viscosity_a2_per_ps: default_continuum_viscosity(),
+            detection_every_steps: default_detection_every(),
+            detection_tolerance: default_detection_tolerance(),
         }
     }
 }
@@ -791,10 +828,26 @@ impl Config {
             if !(c.band_damping_per_ps.is_finite() && c.band_damping_per_ps >= 0.0) {
                 bail!("coupling.band_damping_per_ps = {}: must be 0 or more", c.band_damping_per_ps);
             }
+            if !(c.continuum_viscosity_a2_per_ps.is_finite() && c.continuum_viscosity_a2_per_ps >= 0.0) {
+                bail!(
+                    "coupling.continuum_viscosity_A2_per_ps = {}: must be 0 or more",
+                    c.continuum_viscosity_a2_per_ps
+                );
+            }
+            if !(c.detection_tolerance.is_finite() && c.detection_tolerance > 0.0 && c.detection_tolerance < 0.5) {
+                bail!(
+                    "coupling.detection_tolerance = {}: must be above 0 and below 0.5 (half-way between no slip and a slip)",
+                    c.detection_tolerance
+                );
+            }
+            if !(c.time_average_ps.is_finite() && (0.0..=10.0).contains(&c.time_average_ps)) {
+                bail!("coupling.time_average_ps = {}: must be between 0 and 10 ps", c.time_average_ps);
+            }
             for (key, v) in [
                 ("coupling.outer_width_A", c.outer_width_a),
                 ("coupling.incommunicado_width_A", c.incommunicado_width_a),
                 ("coupling.inner_width_A", c.inner_width_a),
+                ("coupling.averaging_radius_A", c.averaging_radius_a),
             ] {
                 if let Some(v) = v {
                     positive(key, v)?;
@@ -815,12 +868,11 @@ impl Config {
                 );
             }
         }
+        // (pure MD ignores `[dislocations]`, so that one file runs all three methods)
         if let Some(d) = &self.dislocations
             && d.enabled
+            && self.method != Method::Md
         {
-            if self.method != Method::Gimp {
-                bail!("[dislocations]: discrete dislocations need method = \"gimp\" in this version");
-            }
             if w.sides != Sides::Free {
                 bail!(
                     "[dislocations] with workpiece.sides = \"periodic\": the dislocation fields are those of an infinite medium and have no periodic images in this version; use workpiece.sides = \"free\""

@@ -54,8 +54,10 @@ pub struct DdModel {
     pub body: Body,
     /// Running totals of exits, annihilations and nucleations.
     pub totals: Events,
-    query: Vec<Vec2>,
-    hat: Vec<Sym2>,
+    /// Scratch: the points where σ̂ is needed and σ̂ there.
+    pub query: Vec<Vec2>,
+    /// σ̂ at the cores and sources.
+    pub hat: Vec<Sym2>,
 }
 
 /// Builds the model and a JSON description of it for `check`.

@@ -23,10 +23,32 @@ use anyhow::Result;
 use nanoindent_core::Vec2;
 use nanoindent_core::rng::Stream;
 use nanoindent_core::units::{BOLTZMANN_EV_PER_K, MVV_TO_EV};
+use nanoindent_coupling::detection::{Detection, DetectionBand};
 use nanoindent_coupling::handshake::{Zone, Zones, atoms_to_nodes, averaged_velocities};
 use nanoindent_gimp::Solver;
 use nanoindent_md::Atoms;
 use std::time::Instant;
+
+/// Time over which a dislocation passed from the atoms enters the continuum's boundary data
+/// (the continuum takes up the atoms' jump and the new dislocation's ũ over it instead of in one
+/// step, which would send a shock through it), ps.
+pub const PASS_RAMP_PS: f64 = 0.5;
+
+/// ũ of the discrete dislocations of `set` at `x` (workpiece frame), those in `ramping` (id,
+/// time passed) weighted by the fraction of `PASS_RAMP_PS` elapsed at `t_ps`, Å.
+fn ramped_tilde(set: &nanoindent_dd::Dislocations, ramping: &[(u64, f64)], t_ps: f64, x: Vec2) -> Vec2 {
+    let full = set.tilde_displacement(x);
+    ramping.iter().fold(full, |u, &(id, t0)| {
+        let w = ((t_ps - t0) / PASS_RAMP_PS).clamp(0.0, 1.0);
+        match set.list.iter().find(|d| d.id == id && d.state != nanoindent_dd::State::Md) {
+            Some(d) => {
+                let (se, b) = (set.systems[d.slip].s * d.cut, d.sign * d.cut * set.burgers_a);
+                u - set.medium.displacement(d.x, se, b, x) * (1.0 - w)
+            }
+            None => u,
+        }
+    })
+}
 
 /// The continuum side of a coupled model and its handshake state.
 pub struct Coupling {
@@ -42,6 +64,8 @@ pub struct Coupling {
     pub dt_ps: f64,
     /// Wall time spent in the continuum and the handshake, s.
     pub seconds: std::cell::Cell<f64>,
+    /// Of which in the GIMP steps themselves, s.
+    pub gimp_seconds: f64,
     /// Atoms driven by the continuum (the outer zone).
     pub outer: Vec<usize>,
     /// Atoms whose velocities feed the inner zone (the inner zone and one cell either side).
@@ -50,6 +74,35 @@ pub struct Coupling {
     inner_nodes: Vec<usize>,
     /// Atoms of the incommunicado zone.
     band: Vec<usize>,
+    /// The detection band (a strip of atom triangles just inside the inner zone), if on.
+    pub detection: Option<DetectionBand>,
+    /// MD steps between checks of the detection band.
+    pub detection_every: u64,
+    /// Dislocations found by the band so far (a dislocation that crosses several triangles of
+    /// the strip counts once).
+    pub detected: usize,
+    /// The last triangle position of each dislocation found: slip system, sense and centroid.
+    tracks: Vec<(usize, f64, Vec2)>,
+    /// The discrete dislocations of the continuum (`[dislocations]`), into which the band
+    /// passes the dislocations it finds.
+    pub dd: Option<crate::continuum::DdModel>,
+    /// Time at the end of the last continuum step, ps.
+    pub time_ps: f64,
+    /// Dislocations passed from the atoms into the continuum so far.
+    pub passed: usize,
+    /// Continuum steps in which a discrete dislocation was held at the MD region's border.
+    pub held: usize,
+    /// ũ of the discrete dislocations at the inner-zone nodes at the last continuum step, Å.
+    tilde_inner: Vec<Vec2>,
+    /// Per inner-zone node, the displacement the passings have given the atoms there that the
+    /// continuum has yet to take up (it does so at the rate 1/`PASS_RAMP_PS`), Å.
+    pending: Vec<Vec2>,
+    /// Passed dislocations whose ũ still ramps up in the boundary data: id and time of passing.
+    ramping: Vec<(u64, f64)>,
+    /// ũ at the driven and incommunicado atoms at the last continuum step, Å, and its rate
+    /// over the current one, Å/ps.
+    tilde_drive: Vec<Vec2>,
+    tilde_rate: Vec<Vec2>,
     /// The grid functions at the outer atoms, then at the band atoms, at the start of the
     /// continuum step (they move by a small fraction of a cell within it).
     drive_weights: Vec<([(usize, f64); 8], usize)>,
@@ -73,8 +126,10 @@ pub struct Coupling {
     /// Masses of the fit atoms and their indices 0…n in the fit arrays.
     fit_m: Vec<f64>,
     fit_order: Vec<usize>,
-    /// Atom positions at the last continuum step, and the mean velocities since.
-    prev_x: Vec<Vec2>,
+    /// Atom positions at the last `window` continuum steps (oldest first), and the atoms' mean
+    /// velocities over that window.
+    history: std::collections::VecDeque<Vec<Vec2>>,
+    window: usize,
     step_v: Vec<Vec2>,
 }
 
@@ -88,8 +143,19 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
     let mut gimp_cfg = cfg.clone();
     gimp_cfg.method = Method::Gimp;
     let (continuum, _) = crate::continuum::build(&gimp_cfg)?;
+    let mut dd = continuum.dd;
     let mut solver = continuum.solver;
     solver.indenter = None;
+    solver.viscosity_a2_per_ps = cfg.coupling.continuum_viscosity_a2_per_ps;
+    let dt_c = cfg.gimp.md_steps_per_step as f64 * cfg.md.timestep_fs * 1e-3;
+    if dt_c > solver.stable_dt() {
+        anyhow::bail!(
+            "the continuum step ({:.1} fs = gimp.md_steps_per_step × md.timestep_fs) exceeds its stability limit \
+             {:.1} fs (finest cells and coupling.continuum_viscosity_A2_per_ps)",
+            dt_c * 1e3,
+            solver.stable_dt() * 1e3
+        );
+    }
 
     let (width, height) = (continuum.width_a, continuum.surface_y);
     let tip_x = continuum.tip_x;
@@ -99,6 +165,7 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
     let region_h = cfg.md.region_height_nm.unwrap_or(0.375 * w.height_nm);
     let mut md_cfg = cfg.clone();
     md_cfg.method = Method::Md;
+    md_cfg.dislocations = None;
     md_cfg.workpiece.width_nm = region_w;
     md_cfg.workpiece.height_nm = region_h;
     md_cfg.workpiece.sides = Sides::Free;
@@ -130,7 +197,15 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
     if lo.x < 0.0 || hi.x > width || lo.y < 0.0 {
         anyhow::bail!("the MD region does not fit in the continuum workpiece ({width:.1} × {height:.1} Å)");
     }
-    // the continuum keeps no points in the atomistic core
+    // the continuum keeps no points in the atomistic core, nor sources or obstacles in the MD
+    // region
+    if let Some(dd) = dd.as_mut() {
+        dd.set.sources.retain(|s| zones.zone(s.x) == Zone::Continuum);
+        dd.set.obstacles.retain(|o| zones.zone(o.x) == Zone::Continuum);
+        if dd.set.list.iter().any(|d| zones.depth(d.x) > -geo.r0_a) {
+            anyhow::bail!("[[dislocations.initial]]: a discrete dislocation starts in the MD region or at its border");
+        }
+    }
     let pts = &mut solver.points;
     let keep: Vec<bool> = pts.x.iter().map(|x| zones.zone(*x) != Zone::Atomistic).collect();
     pts.retain(|k| keep[k]);
@@ -158,10 +233,32 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
         }
     }
     derived.fixed_atoms = outer.len();
-    // the inner zone's nodes move with the atoms: a velocity boundary of the continuum
+    // the detection band: the atoms one to three and a half spacings inside the inner zone, a
+    // U along the sides and the bottom of the MD region that stops three rows below the free
+    // surface (the indenter and the surface steps of dislocations that leave there are not
+    // dislocations passing into the continuum)
+    let detection = (c.detection_every_steps > 0).then(|| {
+        let from = zones.outer_a + zones.incommunicado_a + zones.inner_a + geo.r0_a;
+        let to = from + 2.5 * geo.r0_a;
+        let below = top - 3.0 * geo.row_spacing();
+        let members: Vec<usize> = (0..atoms.len())
+            .filter(|&k| {
+                let d = zones.depth(atoms.x[k] + offset);
+                d >= from && d < to && atoms.x[k].y < below
+            })
+            .collect();
+        DetectionBand::new(&atoms.x, &members, geo.r0_a, c.detection_tolerance)
+    });
+    // the inner zone's nodes move with the atoms: a velocity boundary of the continuum; so do
+    // the nodes of the atomistic core that the inner zone's points reach (left free, these
+    // light nodes at the edge of the material would take accelerations without bound)
     let g = &mut solver.grid;
     let inner_nodes: Vec<usize> = (0..g.node_count())
-        .filter(|&n| g.kind[n] == nanoindent_gimp::NodeKind::Free && zones.zone(g.node_position(n)) == Zone::Inner)
+        .filter(|&n| {
+            g.kind[n] == nanoindent_gimp::NodeKind::Free
+                && matches!(zones.zone(g.node_position(n)), Zone::Inner | Zone::Atomistic)
+                && zones.depth(g.node_position(n)) < inner_to
+        })
         .collect();
     for &n in &inner_nodes {
         g.fixed[n] = true;
@@ -176,16 +273,30 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
         zones,
         offset,
         seconds: std::cell::Cell::new(0.0),
+        gimp_seconds: 0.0,
         outer,
         fit_atoms,
         band,
+        detection,
+        dd,
+        time_ps: 0.0,
+        passed: 0,
+        held: 0,
+        tilde_inner: Vec::new(),
+        pending: Vec::new(),
+        ramping: Vec::new(),
+        tilde_drive: Vec::new(),
+        tilde_rate: Vec::new(),
+        detection_every: c.detection_every_steps,
+        detected: 0,
+        tracks: Vec::new(),
         drive_weights: Vec::new(),
         band_damping_per_ps: c.band_damping_per_ps,
         band_temperature_k: cfg.temperature.target_k.unwrap_or(cfg.temperature.initial_k),
         seed: cfg.temperature.seed,
         inner_nodes,
         averaging: c.velocity_averaging,
-        neighbour_radius_a: 1.2 * geo.r0_a,
+        neighbour_radius_a: c.averaging_radius_a.unwrap_or(1.2 * geo.r0_a),
         v_old: vec![Vec2::ZERO; n_nodes],
         v_new: vec![Vec2::ZERO; n_nodes],
         node_v: vec![Vec2::ZERO; n_nodes],
@@ -193,7 +304,8 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
         fit_x: Vec::new(),
         fit_m: vec![md.sys.atoms.mass_amu; n_fit],
         fit_order: (0..n_fit).collect(),
-        prev_x: Vec::new(),
+        history: std::collections::VecDeque::new(),
+        window: ((c.time_average_ps / (cfg.gimp.md_steps_per_step as f64 * md.sys.dt_ps)).round() as usize).max(1),
         step_v: Vec::new(),
     }));
     Ok((md, derived))
@@ -205,17 +317,21 @@ impl Coupling {
     /// the outer atoms.
     pub fn continuum_step(&mut self, atoms: &Atoms) {
         let t0 = Instant::now();
-        // the atoms' mean velocities over the last continuum step (their displacement over it,
-        // so that the continuum's inner boundary moves exactly as far as the atoms did; their
-        // velocities at the first step), averaged over neighbours → grid → inner-zone nodes
-        if self.prev_x.len() == atoms.len() {
-            let inv = 1.0 / self.dt_ps;
+        // the atoms' mean velocities over the last continuum step, or over the averaging window
+        // (their displacement over it, so that the continuum's inner boundary moves exactly as
+        // far as the atoms did; their velocities at the first step), averaged over neighbours →
+        // grid → inner-zone nodes
+        if let Some(oldest) = self.history.front() {
+            let inv = 1.0 / (self.history.len() as f64 * self.dt_ps);
             self.step_v.clear();
-            self.step_v.extend(atoms.x.iter().zip(&self.prev_x).map(|(x, p)| (*x - *p) * inv));
+            self.step_v.extend(atoms.x.iter().zip(oldest).map(|(x, p)| (*x - *p) * inv));
         } else {
             self.step_v.clone_from(&atoms.v);
         }
-        self.prev_x.clone_from(&atoms.x);
+        let mut snapshot =
+            if self.history.len() == self.window { self.history.pop_front() } else { None }.unwrap_or_default();
+        snapshot.clone_from(&atoms.x);
+        self.history.push_back(snapshot);
         self.fit_x.clear();
         self.fit_x.extend(self.fit_atoms.iter().map(|&k| atoms.x[k] + self.offset));
         let v: Vec<Vec2> = if self.averaging {
@@ -232,7 +348,71 @@ impl Coupling {
         for &n in &self.inner_nodes {
             g.fixed_velocity[n] = self.node_v[n];
         }
+        if let Some(dd) = self.dd.as_mut() {
+            // the continuum carries û = u − ũ: the inner nodes follow the atoms less the change
+            // of the dislocations' ũ there; the surface and the fixed bottom get their
+            // superposition data
+            let inv = 1.0 / self.dt_ps;
+            self.ramping.retain(|&(_, t0)| self.time_ps - t0 < PASS_RAMP_PS + 1e-9);
+            let set = &dd.set;
+            let now: Vec<Vec2> = self
+                .inner_nodes
+                .iter()
+                .map(|&n| ramped_tilde(set, &self.ramping, self.time_ps, self.solver.grid.node_position(n)))
+                .collect();
+            let g = &mut self.solver.grid;
+            if self.tilde_inner.len() == now.len() {
+                for ((&n, u), u0) in self.inner_nodes.iter().zip(&now).zip(&self.tilde_inner) {
+                    g.fixed_velocity[n] -= (*u - *u0) * inv;
+                }
+            }
+            self.tilde_inner = now;
+            // the atoms' jumps at passings, taken up gradually
+            let take = (self.dt_ps / PASS_RAMP_PS).min(1.0);
+            if self.pending.len() == self.inner_nodes.len() {
+                for (&n, p) in self.inner_nodes.iter().zip(self.pending.iter_mut()) {
+                    g.fixed_velocity[n] += *p * (take * inv);
+                    *p *= 1.0 - take;
+                }
+            }
+            dd.superposition.apply(&mut self.solver, &dd.set, self.dt_ps, None);
+        }
+        let t_gimp = Instant::now();
         self.solver.step(self.dt_ps);
+        self.gimp_seconds += t_gimp.elapsed().as_secs_f64();
+        if let Some(dd) = self.dd.as_mut() {
+            // glide; a dislocation that would enter the MD region is held at its border
+            // (handing it back to the atoms is not built)
+            dd.superposition.hat_stress(&self.solver, &dd.set, &mut dd.query, &mut dd.hat);
+            let before: Vec<Vec2> = dd.set.list.iter().map(|d| d.x).collect();
+            let e = dd.set.step(self.time_ps, self.dt_ps, &dd.hat, &dd.mobility, &dd.body);
+            dd.totals.exits += e.exits;
+            dd.totals.annihilations += e.annihilations;
+            dd.totals.nucleations += e.nucleations;
+            let limit = -2.0 * self.solver.grid.finest_h();
+            for (d, x0) in dd.set.list.iter_mut().zip(before) {
+                let inwards = self.zones.depth(d.x) > self.zones.depth(x0);
+                if d.state == nanoindent_dd::State::Dd && self.zones.depth(d.x) > limit && inwards {
+                    d.x = x0;
+                    self.held += 1;
+                }
+            }
+            // ũ at the driven and incommunicado atoms: its rate over this step moves them
+            let set = &dd.set;
+            let end: Vec<Vec2> = self
+                .outer
+                .iter()
+                .chain(&self.band)
+                .map(|&k| ramped_tilde(set, &self.ramping, self.time_ps + self.dt_ps, atoms.x[k] + self.offset))
+                .collect();
+            let inv = 1.0 / self.dt_ps;
+            self.tilde_rate.clear();
+            if self.tilde_drive.len() == end.len() {
+                self.tilde_rate.extend(end.iter().zip(&self.tilde_drive).map(|(a, b)| (*a - *b) * inv));
+            }
+            self.tilde_drive = end;
+        }
+        self.time_ps += self.dt_ps;
         let g = &self.solver.grid;
         self.drive_weights.clear();
         self.drive_weights
@@ -250,18 +430,20 @@ impl Coupling {
     pub fn drive(&self, atoms: &mut Atoms, fraction: f64, dt_ps: f64, step: u64) {
         let t0 = Instant::now();
         let (outer, band) = self.drive_weights.split_at(self.outer.len());
-        for (&k, w) in self.outer.iter().zip(outer) {
-            let v = self.grid_velocity(w, fraction);
+        let rate = |i: usize| self.tilde_rate.get(i).copied().unwrap_or(Vec2::ZERO);
+        for (i, (&k, w)) in self.outer.iter().zip(outer).enumerate() {
+            let v = self.grid_velocity(w, fraction) + rate(i);
             atoms.v[k] = v;
             atoms.x[k] += v * dt_ps;
         }
+        let n_outer = self.outer.len();
         if self.band_damping_per_ps > 0.0 {
             let keep = (-self.band_damping_per_ps * dt_ps).exp();
             let kt_over_m = BOLTZMANN_EV_PER_K * self.band_temperature_k / (atoms.mass_amu * MVV_TO_EV);
             let sigma = ((1.0 - keep * keep) * kt_over_m).sqrt();
             let step_seed = self.seed ^ step.wrapping_mul(0xD1B5_4A32_D192_ED03);
-            for (&k, w) in self.band.iter().zip(band) {
-                let v = self.grid_velocity(w, fraction);
+            for (i, (&k, w)) in self.band.iter().zip(band).enumerate() {
+                let v = self.grid_velocity(w, fraction) + rate(n_outer + i);
                 let noise = if sigma > 0.0 {
                     Vec2::from(Stream::new(step_seed, atoms.id[k]).normal_pair()) * sigma
                 } else {
@@ -271,6 +453,107 @@ impl Coupling {
             }
         }
         self.seconds.set(self.seconds.get() + t0.elapsed().as_secs_f64());
+    }
+
+    /// Checks the band (`find_in_band`) and passes each dislocation found into the continuum,
+    /// when the model has discrete dislocations: the atoms other than the driven ones get the
+    /// displacement that moves it from the triangle to its place in the continuum (beyond the
+    /// transition region on its slip plane, cut on the slipped segment between), and a discrete
+    /// dislocation is made there; the driven atoms follow its ũ through the continuum step.
+    /// Returns the dislocations found, each with where it went (`None`: kept in the atoms).
+    pub fn check_and_pass(&mut self, atoms: &mut Atoms) -> Vec<(Detection, Option<Vec2>)> {
+        let found = self.find_in_band(&atoms.x);
+        let mut out = Vec::with_capacity(found.len());
+        for f in found {
+            let to = self.pass(&f, atoms);
+            out.push((f, to));
+        }
+        out
+    }
+
+    /// Passes one dislocation found at `f` (workpiece frame) into the continuum; its new core.
+    fn pass(&mut self, f: &Detection, atoms: &mut Atoms) -> Option<Vec2> {
+        let dd = self.dd.as_mut()?;
+        let s = nanoindent_coupling::detection::slip_direction(f.slip);
+        // outwards along the plane: the sense in which the zone depth falls
+        let step = self.solver.grid.finest_h();
+        let e = if self.zones.depth(f.centroid + s * step) < self.zones.depth(f.centroid) { s } else { -s };
+        let margin = 3.0 * step;
+        let mut to = f.centroid;
+        while self.zones.depth(to) > -margin {
+            to += e * (0.25 * step);
+        }
+        let (slip, sign, cut) = f.continued(e);
+        // Δu = u(x − x_new) − u(x − x_old), both with the cut along −e
+        let b_e = sign * dd.set.burgers_a * s.dot(e);
+        let medium = dd.set.medium;
+        let from = f.centroid;
+        let jump = |p: Vec2| medium.displacement(to, e, b_e, p) - medium.displacement(from, e, b_e, p);
+        let driven: std::collections::BTreeSet<usize> = self.outer.iter().copied().collect();
+        for k in 0..atoms.len() {
+            if !driven.contains(&k) {
+                let u = jump(atoms.x[k] + self.offset);
+                atoms.x[k] += u;
+                // the jump is not motion: the continuum takes it up through `pending`
+                for snapshot in self.history.iter_mut() {
+                    if let Some(h) = snapshot.get_mut(k) {
+                        *h += u;
+                    }
+                }
+            }
+        }
+        if self.pending.len() != self.inner_nodes.len() {
+            self.pending = vec![Vec2::ZERO; self.inner_nodes.len()];
+        }
+        for (&n, p) in self.inner_nodes.iter().zip(self.pending.iter_mut()) {
+            *p += jump(self.solver.grid.node_position(n));
+        }
+        let id = dd.set.add(to, slip, sign, cut, self.time_ps);
+        self.ramping.push((id, self.time_ps));
+        self.passed += 1;
+        Some(to)
+    }
+
+    /// Checks the detection band at atom positions `x` (MD frame): the dislocations found since
+    /// the last check, with their cores in the workpiece frame. Each slipped triangle then keeps
+    /// its slip, and a triangle slipped next to the last one of a known dislocation (the same
+    /// slip, within three spacings of it along its plane) is that dislocation gliding on through
+    /// the strip, not a new one.
+    fn find_in_band(&mut self, x: &[Vec2]) -> Vec<Detection> {
+        let Some(band) = self.detection.as_mut() else { return Vec::new() };
+        let (r0, d) = (band.r0_a, band.plane_spacing());
+        let mut new = Vec::new();
+        for mut f in band.detect(x) {
+            band.accept(&f);
+            f.centroid += self.offset;
+            let m = nanoindent_coupling::detection::slip_direction(f.slip).perp();
+            let known = self.tracks.iter_mut().find(|(slip, sense, at)| {
+                let r = f.centroid - *at;
+                *slip == f.slip && *sense == f.sense && r.dot(m).abs() < 0.5 * d && r.length() < 3.0 * r0
+            });
+            match known {
+                Some(track) => track.2 = f.centroid,
+                None => {
+                    self.tracks.push((f.slip, f.sense, f.centroid));
+                    new.push(f);
+                }
+            }
+        }
+        self.detected += new.len();
+        new
+    }
+
+    /// Temperatures of the free atoms of the atomistic core and inner zone (all mobile atoms
+    /// but the incommunicado ones) and of the incommunicado atoms, K (2 degrees of freedom per
+    /// atom, as `temperature`).
+    pub fn zone_temperatures(&self, atoms: &Atoms) -> (f64, f64) {
+        let t_of = |sum: f64, n: usize| {
+            if n == 0 { 0.0 } else { atoms.mass_amu * MVV_TO_EV * sum / (2.0 * n as f64 * BOLTZMANN_EV_PER_K) }
+        };
+        let band_sum: f64 = self.band.iter().map(|&k| atoms.v[k].length_squared()).sum();
+        let mobile_sum: f64 = (0..atoms.len()).filter(|&k| !atoms.fixed[k]).map(|k| atoms.v[k].length_squared()).sum();
+        let core_n = atoms.mobile_count() - self.band.len();
+        (t_of(mobile_sum - band_sum, core_n), t_of(band_sum, self.band.len()))
     }
 
     /// The continuum's velocity from grid-function weights, `fraction` of the way through the
@@ -360,17 +643,7 @@ mod tests {
     /// equal in a travelling wave) over the initial kinetic energy.
     fn pulse_left_behind(width_a: f64) -> f64 {
         let mut model = small("[run]\nduration_ps = 10.0\n");
-        let c = model.coupling.as_ref().unwrap();
-        let (lo, hi) = (c.zones.lo - c.offset, c.zones.hi - c.offset);
-        let yc = 0.5 * (lo.y + (hi.y - 10.0 * model.lattice.r0_a));
-        let a = &mut model.sys.atoms;
-        for k in 0..a.len() {
-            if !a.fixed[k] {
-                let u = (a.x[k].y - yc) / width_a;
-                a.v[k] = Vec2::new(0.0, -0.1 * u * (-u * u).exp());
-            }
-        }
-        let ke0 = nanoindent_md::integrate::kinetic_energy(&model.sys.atoms);
+        let ke0 = launch_pulse(&mut model, width_a);
         let mut contact = ForceContact::new(model.sys.atoms.len());
         let (mut sum, mut n) = (0.0, 0.0);
         for k in 0..1050 {
@@ -381,6 +654,78 @@ mod tests {
             }
         }
         2.0 * sum / n / ke0
+    }
+
+    /// Gives the mobile atoms of `model` the velocities of a longitudinal pulse of 1/e
+    /// half-width `width_a` centred in the atomistic core; returns their kinetic energy, eV.
+    fn launch_pulse(model: &mut MdModel, width_a: f64) -> f64 {
+        let c = model.coupling.as_ref().unwrap();
+        let (lo, hi) = (c.zones.lo - c.offset, c.zones.hi - c.offset);
+        let yc = 0.5 * (lo.y + (hi.y - 10.0 * model.lattice.r0_a));
+        let a = &mut model.sys.atoms;
+        for k in 0..a.len() {
+            if !a.fixed[k] {
+                let u = (a.x[k].y - yc) / width_a;
+                a.v[k] = Vec2::new(0.0, -0.1 * u * (-u * u).exp());
+            }
+        }
+        nanoindent_md::integrate::kinetic_energy(&model.sys.atoms)
+    }
+
+    #[test]
+    fn a_short_wave_pulse_does_not_heat_the_md_region() {
+        // half-width 1.5 Å: wavelengths of 2-3 r0, which the continuum cannot carry away; what
+        // the handshake reflects must die out, not grow: over 20 ps (10,000 MD steps) the
+        // kinetic energy of the MD region stays below what the pulse brought in and ends well
+        // below it
+        let mut model = small("[run]\nduration_ps = 20.0\n");
+        let ke0 = launch_pulse(&mut model, 1.5);
+        let mut contact = ForceContact::new(model.sys.atoms.len());
+        let (mut peak, mut last) = (0.0f64, 0.0);
+        for k in 0..10_000 {
+            step(&mut model, &mut contact).unwrap();
+            let ke = nanoindent_md::integrate::kinetic_energy(&model.sys.atoms) / ke0;
+            if k >= 500 {
+                peak = peak.max(ke);
+            }
+            if k >= 9_000 {
+                last += ke / 1000.0;
+            }
+        }
+        println!(
+            "short pulse: kinetic energy after 1 ps at most {peak:.3}, over the last 2 ps {last:.3} of the initial"
+        );
+        assert!(peak < 1.0 && last < 0.05, "peak {peak}, last {last}");
+    }
+
+    /// Temperature of the MD region over the last 5 ps of a 50 ps run at rest from 300 K, K,
+    /// and the largest kinetic energy of the continuum over the run, eV.
+    fn at_rest_at_300_k(extra: &str) -> (f64, f64) {
+        let mut model = small(&format!(
+            "[run]\nduration_ps = 50.0\n[temperature]\ninitial_K = 300.0\nequilibrate_ps = 2.0\n{extra}"
+        ));
+        let mut contact = ForceContact::new(model.sys.atoms.len());
+        let (mut t_end, mut ke_max) = (0.0, 0.0f64);
+        for k in 0..25_000 {
+            step(&mut model, &mut contact).unwrap();
+            if k >= 22_500 {
+                t_end += nanoindent_md::integrate::temperature(&model.sys.atoms) / 2500.0;
+            }
+            if k % 50 == 0 {
+                ke_max = ke_max.max(model.coupling.as_ref().unwrap().solver.points.kinetic_energy());
+            }
+        }
+        (t_end, ke_max)
+    }
+
+    #[test]
+    fn a_coupled_model_at_300_k_stays_at_300_k_for_50_ps() {
+        let (t, ke) = at_rest_at_300_k("");
+        println!("300 K at rest: {t:.1} K over 45-50 ps, continuum kinetic energy at most {ke:.2} eV");
+        // the continuum takes up heat from the atoms (the band's bath keeps them at 300 K) at
+        // about 0.3 eV/ps, as long-wave noise; without its viscosity the grid-scale part piles
+        // up too: 344 K and 53 eV at 50 ps, and growing until the run breaks down
+        assert!((t - 300.0).abs() < 30.0 && ke < 20.0, "{t} K, {ke} eV");
     }
 
     #[test]

@@ -56,6 +56,24 @@ impl StepHooks for IndentHooks<'_> {
 /// Advances the model by one step; returns (depth after the step in Å, force on the indenter in
 /// eV/Å).
 pub fn step(model: &mut MdModel, force_contact: &mut ForceContact) -> anyhow::Result<(f64, Vec2)> {
+    step_with_indenter(model, force_contact, true)
+}
+
+/// One step of thermalisation: the indenter stays away and does not move, the continuum of a
+/// coupled model runs; `hold` acts at the end of the step.
+pub fn thermalise_step(model: &mut MdModel, hold: Thermostat) -> anyhow::Result<()> {
+    let mut unused = ForceContact::new(0);
+    let thermostat = std::mem::replace(&mut model.thermostat, hold);
+    let result = step_with_indenter(model, &mut unused, false);
+    model.thermostat = thermostat;
+    result.map(|_| ())
+}
+
+fn step_with_indenter(
+    model: &mut MdModel,
+    force_contact: &mut ForceContact,
+    indent: bool,
+) -> anyhow::Result<(f64, Vec2)> {
     // coupled: a continuum step at the start of every `substeps` MD steps
     let mut fraction = 0.0;
     if let Some(c) = model.coupling.as_mut() {
@@ -65,11 +83,11 @@ pub fn step(model: &mut MdModel, force_contact: &mut ForceContact) -> anyhow::Re
         }
         fraction = (k as f64 + 0.5) / c.substeps as f64;
     }
-    let depth = model.motion.advance(model.sys.dt_ps);
+    let depth = if indent { model.motion.advance(model.sys.dt_ps) } else { model.motion.depth_a };
     let tip = model.tip(depth);
     let mut hooks = IndentHooks {
         drive: model.coupling.as_deref().map(|c| (c, fraction)),
-        shape: model.shape,
+        shape: if indent { model.shape } else { None },
         tip,
         law: model.law,
         force_contact,

@@ -208,20 +208,40 @@ impl MdModel {
         create_velocities(&mut self.sys.atoms, t.initial_k, t.seed);
         self.sys.compute_forces();
         if t.equilibrate_ps > 0.0 && t.initial_k > 0.0 {
-            // thermalise without the indenter: rescale to the initial temperature every 10 steps
+            // thermalise without the indenter (a coupled model with its continuum, which takes
+            // up the thermal expansion of the MD region): rescale to the initial temperature
+            // every 10 steps
             let hold = Thermostat::Rescale { target_k: t.initial_k, every: 10, window_k: 0.0, fraction: 1.0 };
-            let steps = (t.equilibrate_ps / self.sys.dt_ps).round() as u64;
+            let mut steps = (t.equilibrate_ps / self.sys.dt_ps).round() as u64;
+            if let Some(c) = &self.coupling {
+                steps = steps.div_ceil(c.substeps as u64) * c.substeps as u64;
+            }
             for _ in 0..steps {
-                self.sys.step()?;
-                hold.end_of_step(&mut self.sys.atoms, self.sys.step);
+                crate::indent::thermalise_step(self, hold)?;
             }
             self.sys.step = 0;
-            // the force-based contact would fling out in one step any atom found inside the
-            // indenter: start the tip just clear of the highest atom of the thermalised surface
-            let a = &self.sys.atoms;
-            self.surface_y = (0..a.len()).filter(|&k| !a.fixed[k]).map(|k| a.x[k].y).fold(self.surface_y, f64::max);
+            // depth zero is the mean height of the thermalised top row under the tip; the
+            // force-based contact would fling out in one step any atom found inside the
+            // indenter, so the tip starts just clear of the highest atom, at a negative depth
+            let (mean, highest) = self.top_row_heights();
+            self.surface_y = mean;
+            self.motion.depth_a = mean - highest.max(mean);
         }
         Ok(())
+    }
+
+    /// Mean height of the top row of mobile atoms within 5 nm of the tip axis (all of the top
+    /// row if none is that close), and the height of the highest mobile atom, Å.
+    pub fn top_row_heights(&self) -> (f64, f64) {
+        let a = &self.sys.atoms;
+        let mobile = || (0..a.len()).filter(|&k| !a.fixed[k]);
+        let highest = mobile().map(|k| a.x[k].y).fold(f64::MIN, f64::max);
+        // the top row: within half a row spacing below the highest atom
+        let floor = highest - 0.5 * self.lattice.lattice().row_spacing();
+        let top: Vec<usize> = mobile().filter(|&k| a.x[k].y > floor).collect();
+        let near: Vec<usize> = top.iter().copied().filter(|&k| (a.x[k].x - self.tip_x).abs() < 50.0).collect();
+        let row = if near.is_empty() { &top } else { &near };
+        (row.iter().map(|&k| a.x[k].y).sum::<f64>() / row.len() as f64, highest)
     }
 
     /// The tip position at depth `depth_a`, Å.

@@ -93,9 +93,10 @@ impl Motion {
         self.depth_a
     }
 
-    /// Total time the stages take from depth 0, ps (for progress and step counts).
+    /// Total time the stages take from the current depth (at the start of the first stage), ps
+    /// (for progress and step counts).
     pub fn total_duration(&self) -> f64 {
-        let mut depth = 0.0;
+        let mut depth = self.depth_a;
         let mut t = 0.0;
         for s in &self.stages {
             match s.until {

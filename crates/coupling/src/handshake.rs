@@ -136,20 +136,25 @@ pub fn atoms_to_nodes(
 }
 
 /// The constant term c of the weighted fit v ≈ c + G d (d = x − x_node): the normal equations
-/// [[W, Dᵀ], [D, DD]] [c; G] = [V; DV] solved by the Schur complement of DD.
+/// [[W, Dᵀ], [D, DD]] [c; G] = [V; DV] solved by the Schur complement of DD. Where the fit is
+/// poorly conditioned — the atoms nearly on a line, or all to one side of the node, so that c
+/// would be an extrapolation that magnifies their thermal noise many times — the weighted mean
+/// instead.
 fn fit_at_node(mo: &Moments) -> Vec2 {
     let mean = mo.v / mo.w;
     let [a, b, c] = mo.dd;
     let det = a * c - b * b;
-    // a second moment that cannot be inverted: the atoms lie on a line (or are too few)
-    if det <= 1e-12 * (a + c) * (a + c) {
+    // a second moment that can hardly be inverted: the atoms (nearly) on a line, or too few
+    if det <= 1e-2 * (a + c) * (a + c) {
         return mean;
     }
     let inv = |p: Vec2| Vec2::new(c * p.x - b * p.y, a * p.y - b * p.x) / det;
     // eliminate G: (W − Dᵀ DD⁻¹ D) c = V − Dᵀ DD⁻¹ DV, per velocity component
     let dinv = inv(mo.d);
     let s = mo.w - mo.d.dot(dinv);
-    if s <= 1e-12 * mo.w {
+    // s/W is 1 for atoms spread evenly round the node and falls towards 0 as they move to one
+    // side of it (c then an extrapolation)
+    if s <= 0.25 * mo.w {
         return mean;
     }
     let rhs =

@@ -33,6 +33,22 @@ fn add(out: &mut Vec<Weight>, start: usize, node: u32, w: f64, grad: Vec2) {
     }
 }
 
+/// Adds the weight `(w, g)` of node `n` to `out` (merged from `start` on) as the free node(s) it
+/// stands for: itself, its owner (an alias) or half to each of its two coarser neighbours (a
+/// transitional node); `false` for a covered node, which stands for none.
+fn hand_to_free_nodes(grid: &Grid, n: usize, w: f64, g: Vec2, out: &mut Vec<Weight>, start: usize) -> bool {
+    match grid.kind[n] {
+        NodeKind::Free => add(out, start, n as u32, w, g),
+        NodeKind::Alias(owner) => add(out, start, owner, w, g),
+        NodeKind::Hanging(a, b) => {
+            add(out, start, a, 0.5 * w, 0.5 * g);
+            add(out, start, b, 0.5 * w, 0.5 * g);
+        }
+        NodeKind::Covered => return false,
+    }
+    true
+}
+
 /// Appends to `out` the composite weights of a point at `x` with half-width `lp` (Å), one entry
 /// per free node (in a fixed order). Cells outside a non-periodic level-0 grid contribute nothing.
 /// `scratch` is working space (cleared here).
@@ -80,15 +96,8 @@ pub fn composite_weights(grid: &Grid, x: Vec2, lp: f64, scratch: &mut Vec<(usize
         }
     }
     for &(n, w, g) in local.iter() {
-        match grid.kind[n] {
-            NodeKind::Free => add(out, start, n as u32, w, g),
-            NodeKind::Alias(owner) => add(out, start, owner, w, g),
-            NodeKind::Hanging(a, b) => {
-                add(out, start, a, 0.5 * w, 0.5 * g);
-                add(out, start, b, 0.5 * w, 0.5 * g);
-            }
-            NodeKind::Covered => debug_assert!(false, "a composite cell has a covered corner"),
-        }
+        let handed = hand_to_free_nodes(grid, n, w, g, out, start);
+        debug_assert!(handed, "a composite cell has a covered corner");
     }
     debug_assert!(out[start..].iter().all(|e| grid.kind[e.0 as usize] == NodeKind::Free));
 }
@@ -98,4 +107,60 @@ pub fn composite_weights(grid: &Grid, x: Vec2, lp: f64, scratch: &mut Vec<(usize
 fn wrapped(ci: i64, cj: i64, s: &crate::grid::GridShape) -> (i64, i64) {
     let w = |c: i64, n: usize, p: bool| if p { c.rem_euclid(n as i64) } else { c };
     (w(ci, s.nx, s.periodic[0]), w(cj, s.ny, s.periodic[1]))
+}
+
+/// True when the domain of a point at `x` with half-width `lp` (Å) lies in composite cells of
+/// level `k` alone (inside the level, clear of the next finer one): its composite weights are
+/// then its tensor-product uGIMP weights on level `k`, transitional and alias nodes handed to
+/// their owners (`remapped_tensor_weights`).
+pub fn within_one_level(grid: &Grid, k: usize, x: Vec2, lp: f64) -> bool {
+    let lev = &grid.levels[k];
+    let s = lev.shape;
+    let (qlo, qhi) = (x - Vec2::splat(lp), x + Vec2::splat(lp));
+    let first = [((qlo.x - s.origin.x) / s.h).floor() as i64, ((qlo.y - s.origin.y) / s.h).floor() as i64];
+    let last = [((qhi.x - s.origin.x) / s.h).floor() as i64, ((qhi.y - s.origin.y) / s.h).floor() as i64];
+    let inside = |c0: i64, c1: i64, n: usize, periodic: bool| periodic || (c0 >= 0 && c1 + 1 < n as i64);
+    if !(inside(first[0], last[0], s.nx, s.periodic[0]) && inside(first[1], last[1], s.ny, s.periodic[1])) {
+        return false;
+    }
+    match lev.child {
+        // (a periodic level with a child: take the general path)
+        Some(_) if s.periodic[0] || s.periodic[1] => false,
+        Some([i0, j0, i1, j1]) => {
+            let apart = |c0: i64, c1: i64, a: usize, b: usize| c1 < a as i64 || c0 >= b as i64;
+            apart(first[0], last[0], i0, i1) || apart(first[1], last[1], j0, j1)
+        }
+        None => true,
+    }
+}
+
+/// Appends to `out` the tensor-product weights of a point on level `k` (stencil from node
+/// `first`, per-axis weights and derivatives `wx`, `wy` of `weights::stencil`) with each node
+/// handed to the free node(s) it stands for; `false` (and `out` as it was) if a covered node
+/// would take a share, i.e. the point is not `within_one_level`.
+pub fn remapped_tensor_weights(
+    grid: &Grid,
+    k: usize,
+    first: [i64; 2],
+    wx: &[(f64, f64); 3],
+    wy: &[(f64, f64); 3],
+    out: &mut Vec<Weight>,
+) -> bool {
+    let start = out.len();
+    let lev = &grid.levels[k];
+    let s = lev.shape;
+    for (b, &(sy, dy)) in wy.iter().enumerate() {
+        for (a, &(sx, dx)) in wx.iter().enumerate() {
+            let (w, g) = (sx * sy, Vec2::new(dx * sy, sx * dy));
+            if w == 0.0 && g == Vec2::ZERO {
+                continue;
+            }
+            let Some(local) = s.index(first[0] + a as i64, first[1] + b as i64) else { continue };
+            if !hand_to_free_nodes(grid, lev.offset + local, w, g, out, start) {
+                out.truncate(start);
+                return false;
+            }
+        }
+    }
+    true
 }

@@ -17,6 +17,9 @@ pub struct Points {
     pub area: Vec<f64>,
     /// Stress, eV/Å² (2D, per layer).
     pub stress: Vec<Sym2>,
+    /// The viscous part of `stress` (included in it), eV/Å²: non-zero only when the solver has
+    /// a viscosity.
+    pub viscous_stress: Vec<Sym2>,
     /// Accumulated small strain (for the strain energy).
     pub strain: Vec<Sym2>,
     /// Deformation gradient.
@@ -72,6 +75,7 @@ impl Points {
         self.area0.push(area);
         self.area.push(area);
         self.stress.push(Sym2::ZERO);
+        self.viscous_stress.push(Sym2::ZERO);
         self.strain.push(Sym2::ZERO);
         self.def_grad.push(Mat2::IDENTITY);
         self.half_width.push(half_width);
@@ -113,6 +117,7 @@ impl Points {
             self.area0.push(self.area0[p]);
             self.area.push(self.area[p]);
             self.stress.push(self.stress[p]);
+            self.viscous_stress.push(self.viscous_stress[p]);
             self.strain.push(self.strain[p]);
             self.def_grad.push(self.def_grad[p]);
             self.half_width.push(l);
@@ -137,6 +142,7 @@ impl Points {
         filter(&mut self.area0, &mask);
         filter(&mut self.area, &mask);
         filter(&mut self.stress, &mask);
+        filter(&mut self.viscous_stress, &mask);
         filter(&mut self.strain, &mask);
         filter(&mut self.def_grad, &mask);
         filter(&mut self.half_width, &mask);

@@ -14,7 +14,7 @@
 //! level, the others (those whose domain meets a level interface) the composite weights of
 //! `composite.rs`.
 
-use crate::composite::{Weight, composite_weights};
+use crate::composite::{Weight, composite_weights, remapped_tensor_weights, within_one_level};
 use crate::grid::{Grid, Level, NodeKind};
 use crate::material::{Hyperelastic, LinearElastic};
 use crate::points::Points;
@@ -109,6 +109,11 @@ pub struct Solver {
     /// Viscous damping of the nodal velocities (force −α m v), 1/ps; zero for elastodynamics, a
     /// positive value settles a quasi-static problem.
     pub damping_per_ps: f64,
+    /// Kinematic viscosity ν of a Kelvin–Voigt term, Å²/ps: each point's stress gains
+    /// 2 ρ ν sym(∇v). It damps a wave of wavenumber k at the rate ν k², so it drains grid-scale
+    /// noise (such as the thermal motion atoms hand to a coupled continuum) and leaves smooth
+    /// motion alone; zero for elastodynamics.
+    pub viscosity_a2_per_ps: f64,
     /// Per-node damping α (1/ps) that replaces `damping_per_ps` when not empty (one entry per
     /// node), for a damping band.
     pub node_damping: Vec<f64>,
@@ -150,6 +155,7 @@ impl Solver {
             v_new: Vec::new(),
             hyperelastic: None,
             damping_per_ps: 0.0,
+            viscosity_a2_per_ps: 0.0,
             node_damping: Vec::new(),
             track_nodal_stress: false,
             contact_velocity_offset: Vec::new(),
@@ -160,7 +166,13 @@ impl Solver {
     /// Δt = 0.5 h_min / max_p(c_L + |v_p|) with h_min the finest level's cell size.
     pub fn stable_dt(&self) -> f64 {
         let vmax = self.points.v.iter().map(|v| v.length()).fold(0.0, f64::max);
-        0.5 * self.grid.finest_h() / (self.material.c_longitudinal() + vmax)
+        let h = self.grid.finest_h();
+        let c = self.material.c_longitudinal() + vmax;
+        // a damped oscillator of the highest grid frequency ω = 2c/h, damping ratio ζ (the
+        // viscous term damps it at 2ν k², k = 2/h) is stable for dt ≤ (2/ω)(√(1+ζ²) − ζ); half
+        // of that
+        let zeta = 2.0 * self.viscosity_a2_per_ps / (c * h);
+        0.5 * h / c * ((1.0 + zeta * zeta).sqrt() - zeta)
     }
 
     /// Splits every point that has entered a finer level than its own (repeatedly, until each
@@ -222,6 +234,7 @@ impl Solver {
         if multilevel {
             irr.points.clear();
             irr.points.extend((0..p.len() as u32).filter(|&k| self.stencils[k as usize].irregular != REGULAR));
+            let stencils = &self.stencils;
             let chunks: Vec<(Vec<usize>, Vec<Weight>)> = irr
                 .points
                 .par_chunks(256)
@@ -229,7 +242,15 @@ impl Solver {
                     let (mut ends, mut entries, mut scratch) =
                         (Vec::with_capacity(chunk.len()), Vec::new(), Vec::new());
                     for &k in chunk {
-                        composite_weights(grid, p.x[k as usize], p.half_width[k as usize], &mut scratch, &mut entries);
+                        let (x, lp, st) = (p.x[k as usize], p.half_width[k as usize], &stencils[k as usize]);
+                        let level = st.level as usize;
+                        // a domain within one level's composite cells: the tensor weights,
+                        // re-mapped; else the point's square cut by every composite cell
+                        let fast = within_one_level(grid, level, x, lp)
+                            && remapped_tensor_weights(grid, level, st.first, &st.wx, &st.wy, &mut entries);
+                        if !fast {
+                            composite_weights(grid, x, lp, &mut scratch, &mut entries);
+                        }
                         ends.push(entries.len());
                     }
                     (ends, entries)
@@ -498,16 +519,19 @@ impl Solver {
         let vel = &grid.velocity;
         let mat = self.material;
         let hyper = self.hyperelastic.as_deref();
+        // viscous stress per unit strain rate, eV/Å² · ps
+        let eta2 = 2.0 * mat.density * self.viscosity_a2_per_ps * nanoindent_core::units::MVV_TO_EV;
         let pts = &mut self.points;
         pts.stress
             .par_iter_mut()
             .with_min_len(2048)
+            .zip(pts.viscous_stress.par_iter_mut())
             .zip(pts.strain.par_iter_mut())
             .zip(pts.def_grad.par_iter_mut())
             .zip(pts.area.par_iter_mut())
             .zip(pts.area0.par_iter())
             .zip(self.stencils.par_iter())
-            .for_each(|(((((sig, eps), f), area), &a0), s)| {
+            .for_each(|((((((sig, visc), eps), f), area), &a0), s)| {
                 let mut l = Mat2::ZERO;
                 Self::for_nodes(levels, irr, s, |n, _, grad| {
                     let v = vel[n];
@@ -517,10 +541,12 @@ impl Solver {
                 *eps += de;
                 *f = (Mat2::IDENTITY + l * dt) * *f;
                 *area = f.determinant() * a0;
+                let viscous = if eta2 > 0.0 { Sym2::sym(l) * eta2 } else { Sym2::ZERO };
                 match hyper {
-                    Some(h) => *sig = h.energy_and_stress(*f).1,
-                    None => *sig += mat.stress_increment(de),
+                    Some(h) => *sig = h.energy_and_stress(*f).1 + viscous,
+                    None => *sig += mat.stress_increment(de) + (viscous - *visc),
                 }
+                *visc = viscous;
             });
     }
 

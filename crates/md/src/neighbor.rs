@@ -33,6 +33,20 @@ pub enum NeighborError {
         /// The smallest allowed length, Å.
         min: f64,
     },
+    /// An atom's position is not finite, or the atoms spread far beyond what they fill: an atom
+    /// has left the model (an unstable run).
+    #[error(
+        "atom {index} is at ({x:.4e}, {y:.4e}) Å, far from the others: the run became unstable \
+         (a smaller time step, or a firmer boundary, may help)"
+    )]
+    AtomLost {
+        /// Index of the atom farthest out.
+        index: usize,
+        /// Its position, Å.
+        x: f64,
+        /// Its position, Å.
+        y: f64,
+    },
     /// More atoms than a list entry can index.
     #[error("{0} atoms exceed the neighbour-list limit of 2^28")]
     TooManyAtoms(usize),
@@ -141,7 +155,16 @@ impl NeighborList {
             (cx, cy)
         };
         // counting sort of atoms into cells (atoms of a cell in increasing index)
-        let ncells = ncell[0] * ncell[1];
+        let ncells = ncell[0].saturating_mul(ncell[1]);
+        // a cell grid far larger than the atoms need (or a non-finite position) means an atom
+        // has flown off: refuse instead of allocating it
+        let non_finite = x.iter().position(|p| !p.is_finite());
+        if ncells > 16 * n + 4096 || non_finite.is_some() {
+            let centre = x.iter().fold(Vec2::ZERO, |s, p| s + *p) / n.max(1) as f64;
+            let farthest = || (0..n).max_by(|&a, &b| (x[a] - centre).length().total_cmp(&(x[b] - centre).length()));
+            let worst = non_finite.or_else(farthest).unwrap_or(0);
+            return Err(NeighborError::AtomLost { index: worst, x: x[worst].x, y: x[worst].y });
+        }
         let mut cell_start = vec![0u32; ncells + 1];
         let cells: Vec<usize> = x
             .iter()
@@ -375,6 +398,21 @@ mod tests {
         check([true, true], 24, 40);
         check([false, true], 11, 48);
         check([true, true], 8, 10); // too few stripes: one stripe
+    }
+
+    #[test]
+    fn an_atom_that_flew_off_is_an_error_not_a_huge_grid() {
+        let lat = TriangularLattice::new(2.5);
+        let bx = SimBox::new(Vec2::ZERO, Vec2::new(25.0, 10.0 * lat.row_spacing()), [true, false]);
+        let mut nl = NeighborList::new(4.0, 1.0);
+        for bad in [Vec2::new(3.0, 1e9), Vec2::new(f64::NAN, 0.0)] {
+            let mut x = lat.block(10, 10);
+            x[42] = bad;
+            match nl.build(&mut x, &bx) {
+                Err(NeighborError::AtomLost { index, .. }) => assert_eq!(index, 42),
+                other => panic!("{bad}: {other:?}"),
+            }
+        }
     }
 
     #[test]

@@ -276,15 +276,33 @@ pub fn run(a: RunArgs) -> Result<()> {
     let dt = model.sys.dt_ps;
     let every = ((cfg.output.every_ps / dt).round() as u64).max(1);
     let dump_every = (cfg.output.dump_every_ps / dt).round() as u64;
-    let total_steps = derived.steps;
+    // (a thermalised model starts its tip a little above depth zero: count from there)
+    let total_steps = (crate::model::duration_ps(&cfg, &model.motion) / dt).ceil() as u64;
+    if model.motion.depth_a != 0.0 {
+        log.line(&format!(
+            "thermalised at {} K: depth zero at the top row's mean height y = {:.4} Å, the tip starts {:.3} Å above it; {} steps",
+            cfg.temperature.initial_k, model.surface_y, -model.motion.depth_a, total_steps
+        ))?;
+    }
     let mut load_csv = CsvWriter::create(
         &dir.join("load_depth.csv"),
         &["step", "time_ps", "depth_A", "load_nN", "load_N_per_m", "load_x_nN", "load_mean_nN"],
     )?;
-    let mut thermo = CsvWriter::create(
-        &dir.join("thermo.csv"),
-        &["step", "time_ps", "temperature_K", "potential_eV", "kinetic_eV", "total_eV"],
-    )?;
+    let mut thermo_columns = vec!["step", "time_ps", "temperature_K", "potential_eV", "kinetic_eV", "total_eV"];
+    if model.coupling.is_some() {
+        thermo_columns.extend([
+            "core_temperature_K",
+            "incommunicado_temperature_K",
+            "continuum_kinetic_eV",
+            "dislocations_detected",
+        ]);
+    }
+    let mut thermo = CsvWriter::create(&dir.join("thermo.csv"), &thermo_columns)?;
+    let mut thermo_row = Vec::with_capacity(thermo_columns.len());
+    let mut coupled_dd_csv = match model.coupling.as_ref().and_then(|c| c.dd.as_ref()) {
+        Some(_) => Some(dislocations_csv(&dir)?),
+        None => None,
+    };
     let mut dumps = DumpWriter::create(&dir.join("atoms.lammpstrj"))?;
     model.sys.options.per_atom_energy = true;
     model.sys.compute_forces();
@@ -308,6 +326,25 @@ pub fn run(a: RunArgs) -> Result<()> {
         let (depth, load) = step(&mut model, &mut force_contact)?;
         let time = s as f64 * dt;
         mean.add(load.y);
+        if let Some(c) = model.coupling.as_mut()
+            && c.detection_every > 0
+            && s % c.detection_every == 0
+        {
+            for (f, to) in c.check_and_pass(&mut model.sys.atoms) {
+                let whereto = match to {
+                    Some(x) => format!("passed into the continuum at ({:.1}, {:.1}) Å", x.x, x.y),
+                    None => "kept in the atoms (no [dislocations] in the continuum)".to_string(),
+                };
+                log.line(&format!(
+                    "t = {time:.3} ps: dislocation detected at ({:.1}, {:.1}) Å, slip system {}° (slip {:+} b), match {:.2}; {whereto}",
+                    f.centroid.x,
+                    f.centroid.y,
+                    60 * f.slip,
+                    f.sense,
+                    f.residual
+                ))?;
+            }
+        }
         if model.motion.stage_index() != stage {
             stage = model.motion.stage_index();
             log.line(&format!("t = {time:.3} ps: stage {stage} begins at depth {depth:.4} Å"))?;
@@ -319,7 +356,18 @@ pub fn run(a: RunArgs) -> Result<()> {
             load_csv.row(&[s as f64, time, depth, load_nn, per_length, load.x * EV_PER_A_TO_NN, mean_nn])?;
             let ke = kinetic_energy(&model.sys.atoms);
             let pe = model.sys.potential_energy;
-            thermo.row(&[s as f64, time, temperature(&model.sys.atoms), pe, ke, pe + ke])?;
+            thermo_row.clear();
+            thermo_row.extend([s as f64, time, temperature(&model.sys.atoms), pe, ke, pe + ke]);
+            if let Some(c) = &model.coupling {
+                let (core, band) = c.zone_temperatures(&model.sys.atoms);
+                thermo_row.extend([core, band, c.solver.points.kinetic_energy(), c.detected as f64]);
+            }
+            thermo.row(&thermo_row)?;
+            if let (Some(csv), Some(dd)) =
+                (coupled_dd_csv.as_mut(), model.coupling.as_ref().and_then(|c| c.dd.as_ref()))
+            {
+                dislocation_rows(csv, &dd.set, time)?;
+            }
             load_csv.flush()?;
             thermo.flush()?;
             curve.push((depth, mean_nn));
@@ -348,6 +396,7 @@ pub fn run(a: RunArgs) -> Result<()> {
         "atoms": model.sys.atoms.len(),
         "points": model.coupling.as_ref().map(|c| c.solver.points.len()),
         "continuum_and_handshake_wall_s": model.coupling.as_ref().map(|c| c.seconds.get()),
+        "gimp_step_wall_s": model.coupling.as_ref().map(|c| c.gimp_seconds),
         "time_loop_wall_s": loop_s,
         "steps": total_steps,
         "timestep_fs": cfg.md.timestep_fs,
@@ -382,6 +431,33 @@ pub fn run(a: RunArgs) -> Result<()> {
         eprintln!("done: max load {max_load:.2} nN at {depth_at_max:.2} Å; {drop_text}; results in {}", dir.display());
     }
     println!("{}", dir.display());
+    Ok(())
+}
+
+/// `dislocations.csv` in `dir`, with its header.
+fn dislocations_csv(dir: &Path) -> Result<CsvWriter> {
+    Ok(CsvWriter::create(
+        &dir.join("dislocations.csv"),
+        &["time_ps", "id", "x_A", "y_A", "slip_deg", "sign", "state", "glide_force_N_per_m"],
+    )?)
+}
+
+/// One row per dislocation of `set` at `time` ps.
+fn dislocation_rows(csv: &mut CsvWriter, set: &nanoindent_dd::Dislocations, time: f64) -> Result<()> {
+    for d in &set.list {
+        let f = d.glide_force * nanoindent_core::units::EV_PER_A2_TO_N_PER_M;
+        csv.row_mixed(&[
+            format!("{time}"),
+            d.id.to_string(),
+            format!("{}", d.x.x),
+            format!("{}", d.x.y),
+            format!("{}", set.systems[d.slip].angle_deg),
+            format!("{}", d.sign),
+            d.state.name().to_string(),
+            format!("{f}"),
+        ])?;
+    }
+    csv.flush()?;
     Ok(())
 }
 
@@ -424,10 +500,7 @@ fn run_continuum(cfg: Config, out: Option<&Path>) -> Result<()> {
         };
     write_frame(&model, 0, &mut frames)?;
     let mut dd_csv = match model.dd {
-        Some(_) => Some(CsvWriter::create(
-            &dir.join("dislocations.csv"),
-            &["time_ps", "id", "x_A", "y_A", "slip_deg", "sign", "state", "glide_force_N_per_m"],
-        )?),
+        Some(_) => Some(dislocations_csv(&dir)?),
         None => None,
     };
     let mut dd_frames: Vec<(f64, String)> = Vec::new();
@@ -439,20 +512,7 @@ fn run_continuum(cfg: Config, out: Option<&Path>) -> Result<()> {
      -> Result<()> {
         if let (Some(dd), Some(csv)) = (&model.dd, dd_csv.as_mut()) {
             let time = step as f64 * dt;
-            for d in &dd.set.list {
-                let f = d.glide_force * nanoindent_core::units::EV_PER_A2_TO_N_PER_M;
-                csv.row_mixed(&[
-                    format!("{time}"),
-                    d.id.to_string(),
-                    format!("{}", d.x.x),
-                    format!("{}", d.x.y),
-                    format!("{}", dd.set.systems[d.slip].angle_deg),
-                    format!("{}", d.sign),
-                    d.state.name().to_string(),
-                    format!("{f}"),
-                ])?;
-            }
-            csv.flush()?;
+            dislocation_rows(csv, &dd.set, time)?;
             if !frame {
                 return Ok(());
             }
