@@ -183,9 +183,11 @@ pub struct Gimp {
     #[serde(default, rename = "cell_size_A", skip_serializing_if = "Option::is_none")]
     pub cell_size_a: Option<f64>,
     /// Material points per cell along each direction (on every level: a point splits into 2 × 2
-    /// when it enters a finer level).
-    #[serde(default = "default_ppd")]
-    pub points_per_direction: usize,
+    /// when it enters a finer level); default 2 for a continuum model, 1 for a coupled one (one
+    /// point per cell of r0, about one per atom, in the transition region, where the atoms hold
+    /// the cells' hourglass modes).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub points_per_direction: Option<usize>,
     /// MD steps per GIMP step: the GIMP step is this many `md.timestep_fs`.
     #[serde(default = "default_substeps")]
     pub md_steps_per_step: usize,
@@ -211,9 +213,6 @@ pub struct Gimp {
     pub margin_cells: usize,
 }
 
-fn default_ppd() -> usize {
-    2
-}
 fn default_margin_cells() -> usize {
     4
 }
@@ -231,7 +230,7 @@ impl Default for Gimp {
     fn default() -> Self {
         Gimp {
             cell_size_a: None,
-            points_per_direction: default_ppd(),
+            points_per_direction: None,
             md_steps_per_step: default_substeps(),
             scheme: default_scheme(),
             material: ContinuumMaterial::Linear,
@@ -685,6 +684,12 @@ pub fn apply_sets(doc: &mut toml::Table, sets: &[String]) -> Result<()> {
 }
 
 impl Config {
+    /// Material points per cell along each direction: `gimp.points_per_direction`, or its
+    /// default for the method (1 coupled, 2 otherwise).
+    pub fn points_per_direction(&self) -> usize {
+        self.gimp.points_per_direction.unwrap_or(if self.method == Method::Coupled { 1 } else { 2 })
+    }
+
     /// Parses TOML text (`origin` names it in errors) with `--set` overrides applied.
     pub fn parse(origin: &str, text: &str, sets: &[String]) -> Result<Config> {
         if sets.is_empty() {
@@ -938,8 +943,10 @@ impl Config {
             if let Some(x) = g.refined_depth_nm {
                 positive("gimp.refined_depth_nm", x)?;
             }
-            if g.points_per_direction == 0 || g.points_per_direction > 4 {
-                bail!("gimp.points_per_direction = {}: must be 1 to 4", g.points_per_direction);
+            if let Some(n) = g.points_per_direction
+                && !(1..=4).contains(&n)
+            {
+                bail!("gimp.points_per_direction = {n}: must be 1 to 4");
             }
             if g.md_steps_per_step == 0 {
                 bail!("gimp.md_steps_per_step = 0: must be at least 1");

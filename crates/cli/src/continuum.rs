@@ -103,7 +103,7 @@ pub fn build(cfg: &Config) -> Result<(ContinuumModel, serde_json::Value)> {
     let fixed_a = w.fixed_bottom_nm.map_or(2.0 * eam.cutoff_a, |f| f * NM_TO_A);
     grid.fix_where(|x| x.y <= fixed_a);
     let points =
-        Points::fill_rectangle(Vec2::ZERO, Vec2::new(width, height), h0, g.points_per_direction, material.density);
+        Points::fill_rectangle(Vec2::ZERO, Vec2::new(width, height), h0, cfg.points_per_direction(), material.density);
     let mut solver = Solver::new(grid, points, material);
     solver.refine_points();
     if g.material == ContinuumMaterial::CauchyBorn {

@@ -141,6 +141,7 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
     crate::model::load_material(cfg)?;
     // the continuum of the whole workpiece, refined to the MD region by default
     let mut gimp_cfg = cfg.clone();
+    gimp_cfg.gimp.points_per_direction = Some(cfg.points_per_direction());
     gimp_cfg.method = Method::Gimp;
     let (continuum, _) = crate::continuum::build(&gimp_cfg)?;
     let mut dd = continuum.dd;
