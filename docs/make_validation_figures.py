@@ -66,7 +66,7 @@ def coupled_figure(md, coupled):
     load_figure(
         [
             (md, "pure MD, whole workpiece (96,915 atoms)", "k-"),
-            (coupled, "coupled: 12,154 atoms + 26,728 material points", "C3--"),
+            (coupled, "coupled: 12,154 atoms + 6,682 material points", "C3--"),
         ],
         "86.8 nm × 57.8 nm, MD region 28.9 nm × 21.7 nm, R = 7.2 nm, 72 m/s",
         "img/coupled_vs_md.png",

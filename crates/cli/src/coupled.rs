@@ -461,7 +461,9 @@ impl Coupling {
     /// displacement that moves it from the triangle to its place in the continuum (beyond the
     /// transition region on its slip plane, cut on the slipped segment between), and a discrete
     /// dislocation is made there; the driven atoms follow its ũ through the continuum step.
-    /// Returns the dislocations found, each with where it went (`None`: kept in the atoms).
+    /// Returns the dislocations found, each with where it went (`None`: kept in the atoms, when
+    /// the model has no discrete dislocations or the plane leaves the MD region at less than 15°
+    /// or not inside the workpiece).
     pub fn check_and_pass(&mut self, atoms: &mut Atoms) -> Vec<(Detection, Option<Vec2>)> {
         let found = self.find_in_band(&atoms.x);
         let mut out = Vec::with_capacity(found.len());
@@ -481,8 +483,23 @@ impl Coupling {
         let e = if self.zones.depth(f.centroid + s * step) < self.zones.depth(f.centroid) { s } else { -s };
         let margin = 3.0 * step;
         let mut to = f.centroid;
+        // a plane that runs along the band (a horizontal one in its bottom strip) would carry the
+        // dislocation through the MD region: it must leave at 15° or more, else it stays put
+        let d0 = self.zones.depth(f.centroid);
+        let rate = (d0 - self.zones.depth(f.centroid + e * step)) / step;
+        if rate < 0.25 {
+            return None;
+        }
+        let longest = 2.0 * (d0 + margin) / rate;
         while self.zones.depth(to) > -margin {
             to += e * (0.25 * step);
+            if (to - f.centroid).length() > longest {
+                return None;
+            }
+        }
+        let (lo, hi) = (dd.body.lo, dd.body.hi);
+        if to.x <= lo.x || to.x >= hi.x || to.y <= lo.y || to.y >= hi.y {
+            return None;
         }
         let (slip, sign, cut) = f.continued(e);
         // Δu = u(x − x_new) − u(x − x_old), both with the cut along −e

@@ -333,7 +333,9 @@ pub fn run(a: RunArgs) -> Result<()> {
             for (f, to) in c.check_and_pass(&mut model.sys.atoms) {
                 let whereto = match to {
                     Some(x) => format!("passed into the continuum at ({:.1}, {:.1}) Å", x.x, x.y),
-                    None => "kept in the atoms (no [dislocations] in the continuum)".to_string(),
+                    None => {
+                        "kept in the atoms (no [dislocations], or its plane does not leave the MD region)".to_string()
+                    }
                 };
                 log.line(&format!(
                     "t = {time:.3} ps: dislocation detected at ({:.1}, {:.1}) Å, slip system {}° (slip {:+} b), match {:.2}; {whereto}",
