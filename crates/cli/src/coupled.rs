@@ -756,3 +756,56 @@ mod tests {
         }
     }
 }
+
+#[cfg(test)]
+mod passing_tests {
+    use super::*;
+    use nanoindent_coupling::detection::slip_direction;
+
+    #[test]
+    fn a_dislocation_at_the_band_is_passed_into_the_continuum_once() {
+        // 40 nm × 25 nm, free sides, MD region 13.3 nm × 10 nm (wide enough for a band inside its
+        // zones), discrete dislocations on, no sources
+        let text = "method = \"coupled\"\n[workpiece]\nwidth_nm = 40.0\nheight_nm = 25.0\nsides = \"free\"\n[md]\nregion_width_nm = 13.3\nregion_height_nm = 10.0\n[gimp]\nlevels = 3\n[dislocations]\n[run]\nduration_ps = 1.0\n";
+        let cfg = Config::parse("test", text, &[]).unwrap();
+        let (mut model, _) = build(&cfg).unwrap();
+        model.prepare(&cfg).unwrap();
+        let c = model.coupling.as_mut().unwrap();
+        // an edge dislocation on the 60° system that has glided down-left from the surface to just
+        // past the band's left strip: the cut (its slipped plane) runs from the core up to the
+        // surface through the band
+        let (s, r0) = (slip_direction(1), model.lattice.r0_a);
+        let e = -s;
+        let band_depth = c.zones.outer_a + c.zones.incommunicado_a + c.zones.inner_a + 1.75 * r0;
+        let mid_y = 0.5 * (c.zones.lo.y + (c.zones.hi.y - 10.0 * r0));
+        // on the band's middle line at mid-height, then 3 Å further out along the plane,
+        // half a plane spacing off a lattice row
+        let on_band = Vec2::new(c.zones.lo.x + band_depth, mid_y);
+        let core = on_band + e * (3.0 / e.x.abs()) + s.perp() * (0.25 * 3f64.sqrt() * r0);
+        let medium = c.dd.as_ref().unwrap().set.medium;
+        let b_e = r0 * s.dot(e); // b = +r0 s
+        let atoms = &mut model.sys.atoms;
+        for k in 0..atoms.len() {
+            let p = atoms.x[k] + c.offset;
+            atoms.x[k] += medium.displacement(core, e, b_e, p);
+        }
+        let events = c.check_and_pass(atoms);
+        assert_eq!(events.len(), 1, "{events:?}");
+        let (found, to) = events[0];
+        assert_eq!(found.slip, 1, "{found:?}");
+        let to = to.expect("passed into the continuum");
+        // on the same slip plane, out of the MD region
+        let r = to - found.centroid;
+        assert!(r.perp_dot(s).abs() < 1e-9 * r.length() && r.dot(e) > 0.0, "{r}");
+        assert!(c.zones.depth(to) < 0.0, "new core at zone depth {}", c.zones.depth(to));
+        // a discrete dislocation with the Burgers vector of the one inserted
+        let set = &c.dd.as_ref().unwrap().set;
+        assert_eq!(set.list.len(), 1);
+        let d = &set.list[0];
+        assert!((slip_direction(d.slip) * d.sign - s).length() < 1e-12, "{d:?}");
+        assert_eq!(d.cut, if s.dot(e) > 0.0 { 1.0 } else { -1.0 });
+        // and the atoms no longer hold it: the band finds nothing more
+        assert!(c.check_and_pass(&mut model.sys.atoms).is_empty());
+        assert_eq!(c.passed, 1);
+    }
+}
