@@ -1,4 +1,5 @@
-//! The command-line contracts: `lattice`, `forces`, `potential`, `bench md`.
+//! The command-line contracts: `lattice`, `forces`, `potential`, `bench md`, and output to a
+//! reader that goes away.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -29,6 +30,23 @@ fn lattice_prints_the_relaxed_lattice() {
     assert!((v["nu"].as_f64().unwrap() - nu).abs() < 1e-15);
     let u3 = json(&bin().args(["lattice", "--potential"]).arg(data("potentials/Cu_u3.eam")).output().unwrap());
     assert!((u3["r0_A"].as_f64().unwrap() - 2.46052).abs() < 1e-4);
+}
+
+#[test]
+fn output_cut_short_by_its_reader_is_not_an_error() {
+    // `nanoindent lattice … | head -c 1`: the reader goes away after one byte
+    use std::io::Read;
+    let mut child = bin()
+        .args(["lattice", "--potential", "builtin:Cu-zjw04"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let mut err = String::new();
+    child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
+    let status = child.wait().unwrap();
+    assert!(status.success() && !err.contains("panicked"), "{status}: {err}");
 }
 
 #[test]

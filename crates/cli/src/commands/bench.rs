@@ -84,7 +84,7 @@ fn run_dd(a: DdArgs) -> Result<()> {
         "dd_over_gimp": t_dd / t_gimp,
         "threads": rayon::current_num_threads(),
     });
-    println!("{}", serde_json::to_string(&out)?);
+    super::print_out(&serde_json::to_string(&out)?)?;
     Ok(())
 }
 
@@ -158,7 +158,7 @@ fn run_gimp(a: GimpArgs) -> Result<()> {
         "scheme": "MUSL",
         "levels": a.levels,
     });
-    println!("{}", serde_json::to_string(&out)?);
+    super::print_out(&serde_json::to_string(&out)?)?;
     Ok(())
 }
 
@@ -226,6 +226,6 @@ pub fn run(b: Bench) -> Result<()> {
         "energy_drift_eV_per_atom": (e1 - e0) / n as f64,
         "potential": a.potential,
     });
-    println!("{}", serde_json::to_string(&out)?);
+    super::print_out(&serde_json::to_string(&out)?)?;
     Ok(())
 }

@@ -29,7 +29,7 @@ pub fn run(a: Args) -> Result<()> {
     let text = nanoindent_io::xyz::to_text_with_forces(&frame, &forces, &atoms.energy, energy);
     nanoindent_io::write_atomic(&a.output, text.as_bytes())
         .with_context(|| format!("writing {}", a.output.display()))?;
-    println!("{energy:.10}");
+    super::print_out(&format!("{energy:.10}"))?;
     Ok(())
 }
 

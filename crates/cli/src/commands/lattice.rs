@@ -30,6 +30,6 @@ pub fn run(a: Args) -> Result<()> {
         "C66_N_per_m": p.c66 * EV_PER_A2_TO_N_PER_M,
         "nu": p.nu(),
     });
-    println!("{}", serde_json::to_string_pretty(&out)?);
+    super::print_out(&serde_json::to_string_pretty(&out)?)?;
     Ok(())
 }

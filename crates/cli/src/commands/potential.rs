@@ -21,6 +21,6 @@ pub fn run(a: Args) -> Result<()> {
     }
     let text = nanoindent_md::eam::zjw04::setfl().to_text();
     nanoindent_io::write_atomic(&a.write, text.as_bytes()).with_context(|| format!("writing {}", a.write.display()))?;
-    println!("wrote {}", a.write.display());
+    super::print_out(&format!("wrote {}", a.write.display()))?;
     Ok(())
 }

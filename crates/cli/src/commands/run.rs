@@ -66,7 +66,7 @@ pub fn check(a: CheckArgs) -> Result<()> {
     let cfg = read_config(Some(&a.config), &a.sets)?;
     if cfg.method == Method::Gimp {
         let (_, described) = crate::continuum::build(&cfg)?;
-        println!("{}", serde_json::to_string_pretty(&described)?);
+        super::print_out(&serde_json::to_string_pretty(&described)?)?;
         return Ok(());
     }
     if cfg.method == Method::Coupled {
@@ -81,11 +81,11 @@ pub fn check(a: CheckArgs) -> Result<()> {
             "outer": c.zones.outer_a, "incommunicado": c.zones.incommunicado_a, "inner": c.zones.inner_a,
             "md_region": [[c.zones.lo.x, c.zones.lo.y], [c.zones.hi.x, c.zones.hi.y]],
         });
-        println!("{}", serde_json::to_string_pretty(&out)?);
+        super::print_out(&serde_json::to_string_pretty(&out)?)?;
         return Ok(());
     }
     let (_, derived) = build(&cfg)?;
-    println!("{}", serde_json::to_string_pretty(&derived)?);
+    super::print_out(&serde_json::to_string_pretty(&derived)?)?;
     Ok(())
 }
 
@@ -432,7 +432,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     if tty {
         eprintln!("done: max load {max_load:.2} nN at {depth_at_max:.2} Å; {drop_text}; results in {}", dir.display());
     }
-    println!("{}", dir.display());
+    super::print_out(&dir.display().to_string())?;
     Ok(())
 }
 
@@ -605,6 +605,6 @@ fn run_continuum(cfg: Config, out: Option<&Path>) -> Result<()> {
         "done: max load {max_load:.2} nN at {depth_at_max:.2} Å; wall {:.1} s",
         wall.elapsed().as_secs_f64()
     ))?;
-    println!("{}", dir.display());
+    super::print_out(&dir.display().to_string())?;
     Ok(())
 }
