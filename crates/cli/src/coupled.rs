@@ -41,10 +41,7 @@ fn ramped_tilde(set: &nanoindent_dd::Dislocations, ramping: &[(u64, f64)], t_ps:
     ramping.iter().fold(full, |u, &(id, t0)| {
         let w = ((t_ps - t0) / PASS_RAMP_PS).clamp(0.0, 1.0);
         match set.list.iter().find(|d| d.id == id && d.state != nanoindent_dd::State::Md) {
-            Some(d) => {
-                let (se, b) = (set.systems[d.slip].s * d.cut, d.sign * d.cut * set.burgers_a);
-                u - set.medium.displacement(d.x, se, b, x) * (1.0 - w)
-            }
+            Some(d) => u - set.displacement_of(d, x) * (1.0 - w),
             None => u,
         }
     })
@@ -103,6 +100,9 @@ pub struct Coupling {
     /// over the current one, Å/ps.
     tilde_drive: Vec<Vec2>,
     tilde_rate: Vec<Vec2>,
+    /// Scratch: displacements, and the dislocations' positions (by id) before a step.
+    scratch_u: Vec<Vec2>,
+    scratch_at: Vec<(u64, Vec2)>,
     /// The grid functions at the outer atoms, then at the band atoms, at the start of the
     /// continuum step (they move by a small fraction of a cell within it).
     drive_weights: Vec<([(usize, f64); 8], usize)>,
@@ -288,6 +288,8 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
         ramping: Vec::new(),
         tilde_drive: Vec::new(),
         tilde_rate: Vec::new(),
+        scratch_u: Vec::new(),
+        scratch_at: Vec::new(),
         detection_every: c.detection_every_steps,
         detected: 0,
         tracks: Vec::new(),
@@ -356,18 +358,21 @@ impl Coupling {
             let inv = 1.0 / self.dt_ps;
             self.ramping.retain(|&(_, t0)| self.time_ps - t0 < PASS_RAMP_PS + 1e-9);
             let set = &dd.set;
-            let now: Vec<Vec2> = self
-                .inner_nodes
-                .iter()
-                .map(|&n| ramped_tilde(set, &self.ramping, self.time_ps, self.solver.grid.node_position(n)))
-                .collect();
+            let mut now = std::mem::take(&mut self.scratch_u);
+            now.clear();
+            now.extend(
+                self.inner_nodes
+                    .iter()
+                    .map(|&n| ramped_tilde(set, &self.ramping, self.time_ps, self.solver.grid.node_position(n))),
+            );
             let g = &mut self.solver.grid;
             if self.tilde_inner.len() == now.len() {
                 for ((&n, u), u0) in self.inner_nodes.iter().zip(&now).zip(&self.tilde_inner) {
                     g.fixed_velocity[n] -= (*u - *u0) * inv;
                 }
             }
-            self.tilde_inner = now;
+            std::mem::swap(&mut self.tilde_inner, &mut now);
+            self.scratch_u = now;
             // the atoms' jumps at passings, taken up gradually
             let take = (self.dt_ps / PASS_RAMP_PS).min(1.0);
             if self.pending.len() == self.inner_nodes.len() {
@@ -385,33 +390,38 @@ impl Coupling {
             // glide; a dislocation that would enter the MD region is held at its border
             // (handing it back to the atoms is not built)
             dd.superposition.hat_stress(&self.solver, &dd.set, &mut dd.query, &mut dd.hat);
-            let before: Vec<Vec2> = dd.set.list.iter().map(|d| d.x).collect();
+            // (positions by id: the step may remove annihilated pairs and add new dipoles)
+            self.scratch_at.clear();
+            self.scratch_at.extend(dd.set.list.iter().map(|d| (d.id, d.x)));
             let e = dd.set.step(self.time_ps, self.dt_ps, &dd.hat, &dd.mobility, &dd.body);
             dd.totals.exits += e.exits;
             dd.totals.annihilations += e.annihilations;
             dd.totals.nucleations += e.nucleations;
             let limit = -2.0 * self.solver.grid.finest_h();
-            for (d, x0) in dd.set.list.iter_mut().zip(before) {
-                let inwards = self.zones.depth(d.x) > self.zones.depth(x0);
-                if d.state == nanoindent_dd::State::Dd && self.zones.depth(d.x) > limit && inwards {
+            for d in dd.set.list.iter_mut().filter(|d| d.state == nanoindent_dd::State::Dd) {
+                let Some(&(_, x0)) = self.scratch_at.iter().find(|a| a.0 == d.id) else { continue };
+                if self.zones.depth(d.x) > limit && self.zones.depth(d.x) > self.zones.depth(x0) {
                     d.x = x0;
                     self.held += 1;
                 }
             }
             // ũ at the driven and incommunicado atoms: its rate over this step moves them
             let set = &dd.set;
-            let end: Vec<Vec2> = self
-                .outer
-                .iter()
-                .chain(&self.band)
-                .map(|&k| ramped_tilde(set, &self.ramping, self.time_ps + self.dt_ps, atoms.x[k] + self.offset))
-                .collect();
+            let mut end = std::mem::take(&mut self.scratch_u);
+            end.clear();
+            end.extend(
+                self.outer
+                    .iter()
+                    .chain(&self.band)
+                    .map(|&k| ramped_tilde(set, &self.ramping, self.time_ps + self.dt_ps, atoms.x[k] + self.offset)),
+            );
             let inv = 1.0 / self.dt_ps;
             self.tilde_rate.clear();
             if self.tilde_drive.len() == end.len() {
                 self.tilde_rate.extend(end.iter().zip(&self.tilde_drive).map(|(a, b)| (*a - *b) * inv));
             }
-            self.tilde_drive = end;
+            std::mem::swap(&mut self.tilde_drive, &mut end);
+            self.scratch_u = end;
         }
         self.time_ps += self.dt_ps;
         let g = &self.solver.grid;
@@ -507,9 +517,9 @@ impl Coupling {
         let medium = dd.set.medium;
         let from = f.centroid;
         let jump = |p: Vec2| medium.displacement(to, e, b_e, p) - medium.displacement(from, e, b_e, p);
-        let driven: std::collections::BTreeSet<usize> = self.outer.iter().copied().collect();
+        // (the driven atoms are the fixed ones: they follow ũ through the continuum step)
         for k in 0..atoms.len() {
-            if !driven.contains(&k) {
+            if !atoms.fixed[k] {
                 let u = jump(atoms.x[k] + self.offset);
                 atoms.x[k] += u;
                 // the jump is not motion: the continuum takes it up through `pending`

@@ -60,6 +60,15 @@ pub struct Triangle {
     pub centroid: Vec2,
 }
 
+impl Triangle {
+    /// +1 when the triangle's vertex off its edge along plane `k` lies on the +m_k side, else −1:
+    /// the factor between the slip of that vertex relative to the edge and the slip of the +m_k
+    /// side relative to the −m_k side.
+    fn side(&self, k: usize) -> f64 {
+        if self.normals[k].dot(slip_direction(k).perp()) > 0.0 { 1.0 } else { -1.0 }
+    }
+}
+
 /// A dislocation found in a band triangle.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Detection {
@@ -203,9 +212,7 @@ impl DetectionBand {
                     let gap = f - fp;
                     let rf = gap.x_axis.length_squared() + gap.y_axis.length_squared();
                     if best.is_none_or(|(b, _)| rf < b) {
-                        // the sense of the slip of the +m_k side: the triangle's m may be −m_k
-                        let sign = if m.dot(slip_direction(k).perp()) > 0.0 { sense } else { -sense };
-                        best = Some((rf, (k, sign, r / norm(ep))));
+                        best = Some((rf, (k, sense * t.side(k), r / norm(ep))));
                     }
                 }
             }
@@ -237,9 +244,7 @@ impl DetectionBand {
         let d = self.plane_spacing();
         let t = &mut self.triangles[found.triangle];
         let m = t.normals[found.slip];
-        let mk = slip_direction(found.slip).perp();
-        let sense = if m.dot(mk) > 0.0 { found.sense } else { -found.sense };
-        let delta = slip_direction(found.slip) * (sense * self.r0_a);
+        let delta = slip_direction(found.slip) * (found.sense * t.side(found.slip) * self.r0_a);
         let fp = Mat2::IDENTITY + Mat2::from_cols(delta * (m.x / d), delta * (m.y / d));
         t.plastic = fp * t.plastic;
     }

@@ -207,11 +207,14 @@ impl Dislocations {
         self.list
             .iter()
             .filter(|d| d.state != State::Md)
-            .map(|d| {
-                let (dir, b) = self.frame(d);
-                self.medium.displacement(d.x, dir, b, x)
-            })
+            .map(|d| self.displacement_of(d, x))
             .fold(Vec2::ZERO, |a, u| a + u)
+    }
+
+    /// The infinite-medium displacement of dislocation `d` alone at `x`, Å.
+    pub fn displacement_of(&self, d: &Dislocation, x: Vec2) -> Vec2 {
+        let (dir, b) = self.frame(d);
+        self.medium.displacement(d.x, dir, b, x)
     }
 
     /// Total Burgers vector of the dislocations in the continuum and exited, Å.
