@@ -639,6 +639,10 @@ pub struct Output {
     /// Interval of atoms.lammpstrj frames, ps (0: first and last only).
     #[serde(default = "default_dump_ps")]
     pub dump_every_ps: f64,
+    /// Interval of checkpoints (`checkpoint.bin`, for `run --resume`), ps of simulated time (0:
+    /// only when interrupted by Ctrl-C).
+    #[serde(default = "default_checkpoint_ps")]
+    pub checkpoint_every_ps: f64,
 }
 
 fn default_dir() -> String {
@@ -650,10 +654,18 @@ fn default_every_ps() -> f64 {
 fn default_dump_ps() -> f64 {
     5.0
 }
+fn default_checkpoint_ps() -> f64 {
+    10.0
+}
 
 impl Default for Output {
     fn default() -> Self {
-        Output { dir: default_dir(), every_ps: default_every_ps(), dump_every_ps: default_dump_ps() }
+        Output {
+            dir: default_dir(),
+            every_ps: default_every_ps(),
+            dump_every_ps: default_dump_ps(),
+            checkpoint_every_ps: default_checkpoint_ps(),
+        }
     }
 }
 
@@ -990,6 +1002,9 @@ impl Config {
         }
         positive("relax.force_tolerance_eV_per_A", self.relax.force_tolerance_ev_per_a)?;
         positive("output.every_ps", self.output.every_ps)?;
+        if !(self.output.checkpoint_every_ps.is_finite() && self.output.checkpoint_every_ps >= 0.0) {
+            bail!("output.checkpoint_every_ps = {}: must be 0 or more", self.output.checkpoint_every_ps);
+        }
         if !(self.output.dump_every_ps.is_finite() && self.output.dump_every_ps >= 0.0) {
             bail!("output.dump_every_ps = {}: must be 0 or more", self.output.dump_every_ps);
         }

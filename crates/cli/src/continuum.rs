@@ -19,6 +19,7 @@ use nanoindent_gimp::{Grid, GridShape, LinearElastic, NodeKind, Points, RigidInd
 use nanoindent_md::cauchy_born::CauchyBorn;
 
 /// A continuum-only indentation model.
+#[derive(serde::Serialize, serde::Deserialize)]
 pub struct ContinuumModel {
     /// The GIMP solver.
     pub solver: Solver,
@@ -43,6 +44,7 @@ pub struct ContinuumModel {
 }
 
 /// Discrete dislocations in the continuum and their superposition boundary data.
+#[derive(serde::Serialize, serde::Deserialize)]
 pub struct DdModel {
     /// The dislocations, sources and obstacles.
     pub set: Dislocations,

@@ -48,6 +48,7 @@ fn ramped_tilde(set: &nanoindent_dd::Dislocations, ramping: &[(u64, f64)], t_ps:
 }
 
 /// The continuum side of a coupled model and its handshake state.
+#[derive(serde::Serialize, serde::Deserialize)]
 pub struct Coupling {
     /// The GIMP continuum (without the points of the atomistic core).
     pub solver: Solver,

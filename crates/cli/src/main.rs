@@ -1,5 +1,6 @@
 //! `nanoindent`: concurrent multiscale simulation of nanoindentation (MD + DD + GIMP).
 
+mod checkpointing;
 mod commands;
 mod config;
 mod continuum;
@@ -67,6 +68,10 @@ fn main() -> ExitCode {
     });
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.is::<checkpointing::Interrupted>() => {
+            eprintln!("{e}");
+            ExitCode::from(130)
+        }
         Err(e) => {
             eprintln!("error: {e:#}");
             ExitCode::FAILURE

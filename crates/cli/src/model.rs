@@ -11,7 +11,7 @@ use nanoindent_md::velocity::create_velocities;
 use nanoindent_md::{Atoms, Eam, MdSystem, SimBox};
 
 /// The contact law with its parameters.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
 pub enum ContactLaw {
     /// F = 2 m d/Δt².
     Force,
@@ -24,7 +24,8 @@ pub enum ContactLaw {
     },
 }
 
-/// A pure-MD indentation model.
+/// A pure-MD indentation model (a coupled one with its continuum); all of it is saved in checkpoints.
+#[derive(serde::Serialize, serde::Deserialize)]
 pub struct MdModel {
     /// The atoms and their dynamics.
     pub sys: MdSystem,

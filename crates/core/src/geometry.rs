@@ -7,7 +7,7 @@ pub type Vec2 = glam::DVec2;
 pub type Mat2 = glam::DMat2;
 
 /// A symmetric 2×2 tensor (stress, strain) stored as its three independent components.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Sym2 {
     /// xx component.
     pub xx: f64,

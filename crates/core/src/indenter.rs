@@ -8,7 +8,7 @@
 use crate::Vec2;
 
 /// An indenter shape.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum Shape {
     /// A cylinder (a disc in 2D) of radius `radius_a` (Å).
     Cylinder {

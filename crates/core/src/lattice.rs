@@ -7,7 +7,7 @@
 use crate::Vec2;
 
 /// A triangular lattice with nearest-neighbour distance `r0_a` (Å).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TriangularLattice {
     /// Nearest-neighbour distance, Å (the relaxed 2D value of the potential, never the 3D one).
     pub r0_a: f64,
@@ -75,7 +75,7 @@ impl TriangularLattice {
 }
 
 /// A slip system of the triangular lattice: slip direction s at `angle_deg` from x and plane normal m.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SlipSystem {
     /// Angle of the slip direction from the x axis, degrees (0, 60 or 120).
     pub angle_deg: f64,

@@ -2,7 +2,7 @@
 //! duration has elapsed (loading, holding, unloading).
 
 /// One motion stage.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Stage {
     /// Velocity into the surface, Å/ps (negative: withdrawing).
     pub velocity_a_per_ps: f64,
@@ -11,7 +11,7 @@ pub struct Stage {
 }
 
 /// What ends a stage.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum StageEnd {
     /// The depth (Å) is reached (from above when loading, from below when unloading).
     Depth(f64),
@@ -20,7 +20,7 @@ pub enum StageEnd {
 }
 
 /// The motion of the indenter over all stages.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Motion {
     stages: Vec<Stage>,
     current: usize,

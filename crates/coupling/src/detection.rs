@@ -45,7 +45,7 @@ fn norm(e: Sym2) -> f64 {
 }
 
 /// One nearest-neighbour triangle of the band.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Triangle {
     /// Its three atoms (indices into the atom arrays).
     pub atoms: [usize; 3],
@@ -70,7 +70,7 @@ impl Triangle {
 }
 
 /// A dislocation found in a band triangle.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Detection {
     /// Index of the triangle in the band.
     pub triangle: usize,
@@ -96,7 +96,7 @@ impl Detection {
 }
 
 /// The band: its triangles and the tolerance of a match.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct DetectionBand {
     /// The triangles.
     pub triangles: Vec<Triangle>,

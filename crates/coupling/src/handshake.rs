@@ -19,7 +19,7 @@ use nanoindent_core::Vec2;
 use nanoindent_gimp::Grid;
 
 /// Where a position lies in a coupled model.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
 pub enum Zone {
     /// Outside the atoms: continuum only.
     Continuum,
@@ -34,7 +34,7 @@ pub enum Zone {
 }
 
 /// The atoms' rectangle and the widths of the transition zones (Å).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Zones {
     /// Lower-left corner of the atoms' rectangle, Å.
     pub lo: Vec2,
@@ -74,7 +74,7 @@ impl Zones {
 }
 
 /// Weighted moments of one node's least-squares fit (scratch of `atoms_to_nodes`).
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
 struct Moments {
     w: f64,
     d: Vec2,

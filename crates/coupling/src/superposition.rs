@@ -25,7 +25,7 @@ use rayon::prelude::*;
 use std::collections::BTreeMap;
 
 /// Boundary data of the correction problem, kept from step to step.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Superposition {
     /// Which point edges are free surfaces (bits of `nanoindent_gimp::points`).
     pub free_edges: u8,

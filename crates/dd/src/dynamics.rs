@@ -9,7 +9,7 @@ use nanoindent_core::units::{EV_PER_A2_TO_N_PER_M, M_PER_S_TO_A_PER_PS};
 use nanoindent_core::{SlipSystem, Sym2, Vec2};
 
 /// Where a dislocation is.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum State {
     /// In the continuum, gliding.
     Dd,
@@ -32,7 +32,7 @@ impl State {
 }
 
 /// One edge dislocation.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Dislocation {
     /// Identifier, unique in a run.
     pub id: u64,
@@ -57,7 +57,7 @@ pub struct Dislocation {
 
 /// A point obstacle: dislocations of any slip system whose plane passes within half a plane
 /// spacing of it stop there unless their resolved shear stress exceeds `strength`.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Obstacle {
     /// Position, Å.
     pub x: Vec2,
@@ -66,7 +66,7 @@ pub struct Obstacle {
 }
 
 /// A Frank–Read point source on one slip plane.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Source {
     /// Position, Å.
     pub x: Vec2,
@@ -81,7 +81,7 @@ pub struct Source {
 }
 
 /// Drag and speed cap.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Mobility {
     /// Drag coefficient B, Pa·s.
     pub drag_pa_s: f64,
@@ -104,7 +104,7 @@ impl Mobility {
 
 /// The body's rectangle and which of its edges are free surfaces (the others hold dislocations
 /// back: they stop one Burgers vector inside).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Body {
     /// Lower-left corner, Å.
     pub lo: Vec2,
@@ -115,7 +115,7 @@ pub struct Body {
 }
 
 /// What happened in one step.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Events {
     /// Dislocations that left through a free surface.
     pub exits: usize,
@@ -126,7 +126,7 @@ pub struct Events {
 }
 
 /// All dislocations of a model with their medium, sources and obstacles.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Dislocations {
     /// The elastic medium of the fields.
     pub medium: Isotropic,

@@ -17,7 +17,7 @@ use std::f64::consts::PI;
 
 /// An isotropic 2D medium for dislocation fields: shear modulus (eV/Å², per layer) and
 /// plane-strain Poisson ratio.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Isotropic {
     /// Shear modulus μ, eV/Å² (per layer).
     pub mu: f64,
@@ -97,13 +97,13 @@ impl Isotropic {
 /// system's frame (structure of arrays) and their D = μb/(2π(1−ν)); the sum is formed in each
 /// system's frame and rotated once. (A dislocation described with s → −s and b → −b has the same
 /// stress, so the branch cut does not enter.)
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct FieldSum {
     systems: Vec<SystemSum>,
     rc2: f64,
 }
 
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 struct SystemSum {
     s: Vec2,
     cx: Vec<f64>,

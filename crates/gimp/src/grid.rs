@@ -17,7 +17,7 @@ use nanoindent_core::{Sym2, Vec2};
 
 /// The geometry of a uniform grid of `nx` × `ny` nodes at spacing `h` (Å) from `origin`;
 /// periodic directions wrap node nx to node 0 (then nx·h is the period).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct GridShape {
     /// Position of node (0, 0), Å.
     pub origin: Vec2,
@@ -54,7 +54,7 @@ impl GridShape {
 }
 
 /// How a node of one level takes part in the composite grid.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum NodeKind {
     /// An independent node: a degree of freedom.
     Free,
@@ -69,7 +69,7 @@ pub enum NodeKind {
 }
 
 /// One level of the grid.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Level {
     /// Geometry of the level's nodes (for k ≥ 1 node (0, 0) is the region's lower-left corner).
     pub shape: GridShape,
@@ -92,7 +92,7 @@ impl Level {
 
 /// The grid of all levels with its node arrays (one entry per node of every level; only free
 /// nodes ever carry mass).
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Grid {
     /// The levels, coarsest first.
     pub levels: Vec<Level>,

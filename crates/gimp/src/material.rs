@@ -12,7 +12,7 @@ pub trait Hyperelastic: Send + Sync + std::fmt::Debug {
 
 /// Isotropic-in-plane 2D elasticity: σxx = C11 εxx + C12 εyy, σyy = C12 εxx + C11 εyy,
 /// σxy = 2 C66 εxy (eV/Å² per layer).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LinearElastic {
     /// C11, eV/Å².
     pub c11: f64,

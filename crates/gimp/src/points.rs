@@ -3,7 +3,7 @@
 use nanoindent_core::{Mat2, Sym2, Vec2};
 
 /// Material points (Å, Å/ps, amu, Å², eV/Å²).
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct Points {
     /// Positions, Å.
     pub x: Vec<Vec2>,

@@ -25,7 +25,7 @@ use nanoindent_core::{Mat2, Shape, Sym2, Vec2};
 use rayon::prelude::*;
 
 /// Update scheme.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Scheme {
     /// Update stress first.
     Usf,
@@ -37,7 +37,7 @@ pub enum Scheme {
 
 /// The 3 × 3 nodes of one point on one level: first node indices and the 1D weights with their
 /// derivatives; or, for a point at a level interface, the index of its composite weights.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
 struct Stencil {
     first: [i64; 2],
     wx: [(f64, f64); 3],
@@ -51,7 +51,7 @@ struct Stencil {
 const REGULAR: u32 = u32::MAX;
 
 /// Composite weights of the points at level interfaces (CSR rows in point order).
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 struct Irregular {
     /// The points with composite weights, in increasing index (row r is `points[r]`).
     points: Vec<u32>,
@@ -67,7 +67,7 @@ const STRIPE_ROWS: i64 = 4;
 
 /// Points with tensor-product stencils bucketed by level and stripe (CSR), each bucket in
 /// increasing point index (the points at level interfaces are in `Irregular`).
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 struct Stripes {
     offsets: Vec<usize>,
     points: Vec<u32>,
@@ -78,7 +78,7 @@ struct Stripes {
 }
 
 /// A GIMP model: grid, points, material and scheme.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Solver {
     /// The background grid.
     pub grid: Grid,
@@ -105,6 +105,7 @@ pub struct Solver {
     /// A hyperelastic material that replaces the linear one for the stresses (σ from each
     /// point's deformation gradient); `material` still gives the density and the wave speed of
     /// the time-step limit.
+    #[serde(skip)]
     pub hyperelastic: Option<std::sync::Arc<dyn Hyperelastic>>,
     /// Viscous damping of the nodal velocities (force −α m v), 1/ps; zero for elastodynamics, a
     /// positive value settles a quasi-static problem.
@@ -127,7 +128,7 @@ pub struct Solver {
 
 /// A rigid indenter for the continuum: shape, tip position at the end of the coming step, and
 /// velocity.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
 pub struct RigidIndenter {
     /// Shape.
     pub shape: Shape,

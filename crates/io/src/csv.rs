@@ -19,6 +19,12 @@ impl CsvWriter {
         Ok(CsvWriter { out, columns: columns.len() })
     }
 
+    /// Continues `path`, a table of `columns` columns, from its first `len` bytes (a resumed run;
+    /// see [`crate::checkpoint::reopen_at`]).
+    pub fn resume(path: &Path, columns: usize, len: u64) -> std::io::Result<Self> {
+        Ok(CsvWriter { out: BufWriter::new(crate::checkpoint::reopen_at(path, len)?), columns })
+    }
+
     /// Appends one row of already formatted fields (numbers and names, no commas inside); the
     /// row must have one value per column.
     pub fn row_mixed(&mut self, values: &[String]) -> std::io::Result<()> {

@@ -112,6 +112,11 @@ impl DumpWriter {
         Ok(DumpWriter { out: std::io::BufWriter::new(std::fs::File::create(path)?) })
     }
 
+    /// Continues the file from its first `len` bytes (a resumed run).
+    pub fn resume(path: &std::path::Path, len: u64) -> std::io::Result<Self> {
+        Ok(DumpWriter { out: std::io::BufWriter::new(crate::checkpoint::reopen_at(path, len)?) })
+    }
+
     /// Writes one frame: box bounds with boundary flags (e.g. "pp", "ss"), column names and rows
     /// whose first two columns (id, type) are written as integers. Flushed at the end.
     pub fn frame(

@@ -1,7 +1,8 @@
 //! `nanoindent-io`: the file formats `nanoindent` reads and writes. It knows plain arrays, not the
 //! physics: extended XYZ ([`xyz`]), LAMMPS text dumps ([`lammps_dump`]), CSV tables ([`csv`])
-//! and line plots ([`plot`]).
+//! line plots ([`plot`]) and checkpoints ([`checkpoint`]).
 
+pub mod checkpoint;
 pub mod csv;
 pub mod lammps_dump;
 pub mod plot;

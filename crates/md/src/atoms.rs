@@ -3,7 +3,7 @@
 use nanoindent_core::{Sym2, Vec2};
 
 /// The atoms of one species, one array per quantity (Å, Å/ps, eV/Å, eV).
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct Atoms {
     /// Identifiers (1-based, as written to files); stable under any reordering.
     pub id: Vec<u64>,

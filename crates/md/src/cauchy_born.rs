@@ -10,7 +10,7 @@ use crate::eam::Eam;
 use nanoindent_core::{Mat2, Sym2, TriangularLattice, Vec2};
 
 /// The relaxed triangular lattice of a potential.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LatticeProperties {
     /// Nearest-neighbour distance, Å.
     pub r0_a: f64,
@@ -123,7 +123,7 @@ pub fn lattice_properties(eam: &Eam) -> LatticeProperties {
 /// deformed homogeneously by any deformation gradient F, for material points (no allocation per
 /// evaluation). Neighbours are taken from the relaxed lattice out to 1.3 cutoffs, one of each ±R
 /// pair, so that stretched bonds that come within the cutoff are counted.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct CauchyBorn {
     eam: Eam,
     half: Vec<Vec2>,

@@ -53,7 +53,7 @@ pub fn apply_potential(shape: &Shape, tip: Vec2, atoms: &mut Atoms, k: f64, n: f
 }
 
 /// Force-based contact forces of one step, kept per atom so that they act in both half-kicks.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct ForceContact {
     /// Contact force on each atom during the current step, eV/Å (zero for atoms not in contact).
     force: Vec<Vec2>,

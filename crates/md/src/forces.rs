@@ -14,7 +14,7 @@ use nanoindent_core::{Sym2, Vec2};
 use rayon::prelude::*;
 
 /// What a force evaluation fills in besides forces and the total energy.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
 pub struct ForceOptions {
     /// Fill `Atoms::energy` (per-atom potential energy, eV).
     pub per_atom_energy: bool,
@@ -30,7 +30,7 @@ impl Default for ForceOptions {
 }
 
 /// Spline terms of one list pair, zero beyond the cutoff.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
 struct PairTerms {
     /// f'(r)/r, 1/Å².
     rhop_over_r: f64,
@@ -39,7 +39,7 @@ struct PairTerms {
 }
 
 /// The EAM force field with its per-atom and per-pair scratch arrays.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct EamForces {
     /// The potential.
     pub eam: Eam,

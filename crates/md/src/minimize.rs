@@ -8,7 +8,7 @@ use nanoindent_core::Vec2;
 use nanoindent_core::units::FORCE_OVER_MASS_TO_A_PER_PS2;
 
 /// Outcome of a minimisation.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
 pub struct MinimizeReport {
     /// Iterations taken.
     pub iterations: usize,

@@ -53,7 +53,7 @@ pub enum NeighborError {
 }
 
 /// A half Verlet list (CSR layout) with its stripe colouring.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct NeighborList {
     /// Force cutoff, Å.
     pub cutoff_a: f64,

@@ -4,7 +4,7 @@ use nanoindent_core::Vec2;
 
 /// An axis-aligned box, Å. A periodic direction wraps at `lo`/`hi`; a free direction has no walls
 /// (its bounds are informative only).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SimBox {
     /// Lower corner, Å.
     pub lo: Vec2,

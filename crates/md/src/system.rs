@@ -10,7 +10,7 @@ use crate::neighbor::{NeighborError, NeighborList};
 use crate::simbox::SimBox;
 
 /// Atoms, box, EAM force field and neighbour list, with the time step.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct MdSystem {
     /// The atoms.
     pub atoms: Atoms,

@@ -16,7 +16,7 @@ use nanoindent_core::units::{BOLTZMANN_EV_PER_K, MVV_TO_EV};
 use rayon::prelude::*;
 
 /// A thermostat.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum Thermostat {
     /// None: NVE.
     None,

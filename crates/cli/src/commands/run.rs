@@ -29,6 +29,10 @@ pub struct RunArgs {
     /// Override a config key, e.g. --set indenter.radius_nm=7.2 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
+    /// Continue the interrupted run in DIR from its checkpoint (with DIR/config.toml unless a
+    /// CONFIG is given, which must be the same configuration).
+    #[arg(long, value_name = "DIR")]
+    pub resume: Option<PathBuf>,
 }
 
 /// Arguments of `check`.
@@ -133,7 +137,7 @@ impl Log {
 }
 
 /// Mean of the load over an output interval (the force-based contact acts in impulses).
-#[derive(Default)]
+#[derive(Default, serde::Serialize, serde::Deserialize)]
 struct MeanLoad {
     sum: f64,
     count: u64,
@@ -241,55 +245,48 @@ fn dump(model: &MdModel, w: &mut DumpWriter) -> Result<()> {
     Ok(())
 }
 
+/// What a checkpoint of an MD or coupled run holds: the model and the time loop's own state.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct MdRunState {
+    model: MdModel,
+    force_contact: ForceContact,
+    total_steps: u64,
+    curve: Vec<(f64, f64)>,
+    mean: MeanLoad,
+    stage: usize,
+    point_frames: Vec<(f64, String)>,
+    /// The output files and their lengths at the checkpoint, bytes.
+    files: Vec<(String, u64)>,
+}
+
+/// The configuration of a run: the scenario (or the default), or the resumed folder's own.
+fn run_config(a: &RunArgs) -> Result<Config> {
+    match (&a.resume, &a.config) {
+        (Some(dir), None) => read_config(Some(&dir.join("config.toml")), &a.sets),
+        _ => read_config(a.config.as_deref(), &a.sets),
+    }
+}
+
 /// `run`.
 pub fn run(a: RunArgs) -> Result<()> {
-    let cfg = read_config(a.config.as_deref(), &a.sets)?;
+    let cfg = run_config(&a)?;
+    if let Some(d) = &a.resume {
+        crate::checkpointing::check_belongs(d, &cfg)?;
+        if a.out.is_some() {
+            bail!("--resume continues the run in its own folder: drop --out");
+        }
+    }
+    crate::checkpointing::catch_ctrl_c();
     if cfg.method == Method::Gimp {
-        return run_continuum(cfg, a.out.as_deref());
+        return run_continuum(cfg, a.out.as_deref(), a.resume.as_deref());
     }
-    let (mut model, derived) = if cfg.method == Method::Coupled { crate::coupled::build(&cfg)? } else { build(&cfg)? };
-    let dir = output_dir(a.out.as_deref(), &cfg.output.dir)?;
-    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    nanoindent_io::write_atomic(&dir.join("config.toml"), cfg.to_toml().as_bytes())?;
+    let (fresh, derived) = if cfg.method == Method::Coupled { crate::coupled::build(&cfg)? } else { build(&cfg)? };
+    let cfg_hash = crate::checkpointing::config_hash(&cfg);
     let tty = std::io::stderr().is_terminal();
-    let mut log = Log { file: std::fs::File::create(dir.join("log.txt"))?, echo: !tty };
     let wall = Instant::now();
-    log.line(&format!(
-        "nanoindent {}: {} atoms ({} fixed), {} steps of {} fs, output in {}",
-        env!("CARGO_PKG_VERSION"),
-        derived.atoms,
-        derived.fixed_atoms,
-        derived.steps,
-        derived.timestep_fs,
-        dir.display()
-    ))?;
-    model.prepare(&cfg)?;
-    let rep = model.relax.expect("relaxed");
-    log.line(&format!(
-        "relaxed at 0 K: {} iterations, max force {:.2e} eV/Å{}, surface at y = {:.4} Å",
-        rep.iterations,
-        rep.max_force,
-        if rep.converged { "" } else { " (NOT converged: raise relax.max_iterations)" },
-        model.surface_y
-    ))?;
-
-    let dt = model.sys.dt_ps;
-    let every = ((cfg.output.every_ps / dt).round() as u64).max(1);
-    let dump_every = (cfg.output.dump_every_ps / dt).round() as u64;
-    // (a thermalised model starts its tip a little above depth zero: count from there)
-    let total_steps = (crate::model::duration_ps(&cfg, &model.motion) / dt).ceil() as u64;
-    if model.motion.depth_a != 0.0 {
-        log.line(&format!(
-            "thermalised at {} K: depth zero at the top row's mean height y = {:.4} Å, the tip starts {:.3} Å above it; {} steps",
-            cfg.temperature.initial_k, model.surface_y, -model.motion.depth_a, total_steps
-        ))?;
-    }
-    let mut load_csv = CsvWriter::create(
-        &dir.join("load_depth.csv"),
-        &["step", "time_ps", "depth_A", "load_nN", "load_N_per_m", "load_x_nN", "load_mean_nN"],
-    )?;
+    let mut names = vec!["log.txt", "load_depth.csv", "thermo.csv", "atoms.lammpstrj"];
     let mut thermo_columns = vec!["step", "time_ps", "temperature_K", "potential_eV", "kinetic_eV", "total_eV"];
-    if model.coupling.is_some() {
+    if fresh.coupling.is_some() {
         thermo_columns.extend([
             "core_temperature_K",
             "incommunicado_temperature_K",
@@ -297,30 +294,134 @@ pub fn run(a: RunArgs) -> Result<()> {
             "dislocations_detected",
         ]);
     }
-    let mut thermo = CsvWriter::create(&dir.join("thermo.csv"), &thermo_columns)?;
-    let mut thermo_row = Vec::with_capacity(thermo_columns.len());
-    let mut coupled_dd_csv = match model.coupling.as_ref().and_then(|c| c.dd.as_ref()) {
-        Some(_) => Some(dislocations_csv(&dir)?),
-        None => None,
-    };
-    let mut dumps = DumpWriter::create(&dir.join("atoms.lammpstrj"))?;
-    model.sys.options.per_atom_energy = true;
-    model.sys.compute_forces();
-    dump(&model, &mut dumps)?;
-    // a coupled model's continuum: ParaView frames with the atom frames
-    let mut point_frames: Vec<(f64, String)> = Vec::new();
-    if let Some(c) = &model.coupling {
-        crate::continuum::write_points(&c.solver, &dir.join("points_000000.vtu"))?;
-        point_frames.push((0.0, "points_000000.vtu".to_string()));
+    let with_dd = fresh.coupling.as_ref().is_some_and(|c| c.dd.is_some());
+    if with_dd {
+        names.push("dislocations.csv");
     }
-    let mut force_contact = ForceContact::new(model.sys.atoms.len());
+    let load_columns = ["step", "time_ps", "depth_A", "load_nN", "load_N_per_m", "load_x_nN", "load_mean_nN"];
+    let (dir, mut model, mut log, mut load_csv, mut thermo, mut coupled_dd_csv, mut dumps, start);
+    let (mut force_contact, total_steps, mut curve, mut mean, mut stage, mut point_frames);
+    if let Some(d) = &a.resume {
+        // the saved state over a freshly built model (for what a checkpoint does not hold)
+        let (header, st): (_, MdRunState) = nanoindent_io::checkpoint::read(&d.join(crate::checkpointing::FILE))?;
+        dir = d.clone();
+        let files = &st.files;
+        let reopen = |n: &str| -> Result<std::fs::File> {
+            let len = crate::checkpointing::length_of(files, n)?;
+            Ok(nanoindent_io::checkpoint::reopen_at(&dir.join(n), len)?)
+        };
+        log = Log { file: reopen("log.txt")?, echo: !tty };
+        let len = |n: &str| crate::checkpointing::length_of(files, n);
+        load_csv = CsvWriter::resume(&dir.join("load_depth.csv"), load_columns.len(), len("load_depth.csv")?)?;
+        thermo = CsvWriter::resume(&dir.join("thermo.csv"), thermo_columns.len(), len("thermo.csv")?)?;
+        coupled_dd_csv = match with_dd {
+            true => Some(CsvWriter::resume(
+                &dir.join("dislocations.csv"),
+                DISLOCATION_COLUMNS.len(),
+                len("dislocations.csv")?,
+            )?),
+            false => None,
+        };
+        dumps = DumpWriter::resume(&dir.join("atoms.lammpstrj"), len("atoms.lammpstrj")?)?;
+        MdRunState { model, force_contact, total_steps, curve, mean, stage, point_frames, .. } = st;
+        if let (Some(c), Some(f)) = (model.coupling.as_mut(), fresh.coupling.as_ref()) {
+            c.solver.hyperelastic = f.solver.hyperelastic.clone();
+        }
+        start = model.sys.step;
+        log.line(&format!(
+            "resumed from the checkpoint at step {} ({:.3} ps) by nanoindent {}",
+            header.step,
+            start as f64 * model.sys.dt_ps,
+            env!("CARGO_PKG_VERSION")
+        ))?;
+    } else {
+        model = fresh;
+        dir = output_dir(a.out.as_deref(), &cfg.output.dir)?;
+        std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        nanoindent_io::write_atomic(&dir.join("config.toml"), cfg.to_toml().as_bytes())?;
+        log = Log { file: std::fs::File::create(dir.join("log.txt"))?, echo: !tty };
+        log.line(&format!(
+            "nanoindent {}: {} atoms ({} fixed), {} steps of {} fs, output in {}",
+            env!("CARGO_PKG_VERSION"),
+            derived.atoms,
+            derived.fixed_atoms,
+            derived.steps,
+            derived.timestep_fs,
+            dir.display()
+        ))?;
+        model.prepare(&cfg)?;
+        let rep = model.relax.expect("relaxed");
+        log.line(&format!(
+            "relaxed at 0 K: {} iterations, max force {:.2e} eV/Å{}, surface at y = {:.4} Å",
+            rep.iterations,
+            rep.max_force,
+            if rep.converged { "" } else { " (NOT converged: raise relax.max_iterations)" },
+            model.surface_y
+        ))?;
+        // (a thermalised model starts its tip a little above depth zero: count from there)
+        total_steps = (crate::model::duration_ps(&cfg, &model.motion) / model.sys.dt_ps).ceil() as u64;
+        if model.motion.depth_a != 0.0 {
+            log.line(&format!(
+                "thermalised at {} K: depth zero at the top row's mean height y = {:.4} Å, the tip starts {:.3} Å above it; {} steps",
+                cfg.temperature.initial_k, model.surface_y, -model.motion.depth_a, total_steps
+            ))?;
+        }
+        load_csv = CsvWriter::create(&dir.join("load_depth.csv"), &load_columns)?;
+        thermo = CsvWriter::create(&dir.join("thermo.csv"), &thermo_columns)?;
+        coupled_dd_csv = match with_dd {
+            true => Some(dislocations_csv(&dir)?),
+            false => None,
+        };
+        dumps = DumpWriter::create(&dir.join("atoms.lammpstrj"))?;
+        model.sys.options.per_atom_energy = true;
+        model.sys.compute_forces();
+        dump(&model, &mut dumps)?;
+        // a coupled model's continuum: ParaView frames with the atom frames
+        point_frames = Vec::new();
+        if let Some(c) = &model.coupling {
+            crate::continuum::write_points(&c.solver, &dir.join("points_000000.vtu"))?;
+            point_frames.push((0.0, "points_000000.vtu".to_string()));
+        }
+        force_contact = ForceContact::new(model.sys.atoms.len());
+        curve = Vec::new();
+        stage = model.motion.stage_index();
+        mean = MeanLoad::default();
+        start = 0;
+    }
+    let rep = model.relax.expect("relaxed");
+    let dt = model.sys.dt_ps;
+    let every = ((cfg.output.every_ps / dt).round() as u64).max(1);
+    let dump_every = (cfg.output.dump_every_ps / dt).round() as u64;
+    let checkpoint_every = (cfg.output.checkpoint_every_ps / dt).round() as u64;
+    let mut thermo_row = Vec::with_capacity(thermo_columns.len());
     let mut progress = Progress::new(total_steps, tty);
-    let mut curve: Vec<(f64, f64)> = Vec::new();
     let t_loop = Instant::now();
-    let mut stage = model.motion.stage_index();
-    let mut mean = MeanLoad::default();
     while model.sys.step < total_steps {
-        let s = model.sys.step + 1;
+        let stop = crate::checkpointing::stop_requested();
+        let s = model.sys.step;
+        if stop || (checkpoint_every > 0 && s > start && s % checkpoint_every == 0) {
+            if stop {
+                log.line(&format!("t = {:.3} ps: interrupted; checkpoint written at step {s}", s as f64 * dt))?;
+            }
+            load_csv.flush()?;
+            thermo.flush()?;
+            if let Some(c) = coupled_dd_csv.as_mut() {
+                c.flush()?;
+            }
+            let files = crate::checkpointing::file_lengths(&dir, &names)?;
+            let st = MdRunState { model, force_contact, total_steps, curve, mean, stage, point_frames, files };
+            let saved = nanoindent_io::checkpoint::write(
+                &dir.join(crate::checkpointing::FILE),
+                &crate::checkpointing::header(cfg_hash, s),
+                &st,
+            );
+            MdRunState { model, force_contact, curve, mean, stage, point_frames, .. } = st;
+            saved?;
+            if stop {
+                return Err(crate::checkpointing::Interrupted { step: s, dir }.into());
+            }
+        }
+        let s = s + 1;
         let dump_now = (dump_every > 0 && s % dump_every == 0) || s == total_steps;
         model.sys.options.per_atom_energy = dump_now;
         let (depth, load) = step(&mut model, &mut force_contact)?;
@@ -392,7 +493,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     let loop_s = t_loop.elapsed().as_secs_f64();
     let (max_load, depth_at_max, drop_index) = curve_summary(&curve);
     let drop = drop_index.map(|k| serde_json::json!({"depth_A": curve[k].0, "load_nN": curve[k].1}));
-    let atom_steps = model.sys.atoms.len() as f64 * total_steps as f64 / loop_s;
+    let atom_steps = model.sys.atoms.len() as f64 * (total_steps - start) as f64 / loop_s;
     let summary = serde_json::json!({
         "method": if model.coupling.is_some() { "coupled" } else { "md" },
         "atoms": model.sys.atoms.len(),
@@ -401,6 +502,7 @@ pub fn run(a: RunArgs) -> Result<()> {
         "gimp_step_wall_s": model.coupling.as_ref().map(|c| c.gimp_seconds),
         "time_loop_wall_s": loop_s,
         "steps": total_steps,
+        "resumed_at_step": (start > 0).then_some(start),
         "timestep_fs": cfg.md.timestep_fs,
         "max_load_nN": max_load,
         "depth_at_max_load_A": depth_at_max,
@@ -438,11 +540,12 @@ pub fn run(a: RunArgs) -> Result<()> {
 
 /// `dislocations.csv` in `dir`, with its header.
 fn dislocations_csv(dir: &Path) -> Result<CsvWriter> {
-    Ok(CsvWriter::create(
-        &dir.join("dislocations.csv"),
-        &["time_ps", "id", "x_A", "y_A", "slip_deg", "sign", "state", "glide_force_N_per_m"],
-    )?)
+    Ok(CsvWriter::create(&dir.join("dislocations.csv"), &DISLOCATION_COLUMNS)?)
 }
+
+/// The columns of `dislocations.csv`.
+const DISLOCATION_COLUMNS: [&str; 8] =
+    ["time_ps", "id", "x_A", "y_A", "slip_deg", "sign", "state", "glide_force_N_per_m"];
 
 /// One row per dislocation of `set` at `time` ps.
 fn dislocation_rows(csv: &mut CsvWriter, set: &nanoindent_dd::Dislocations, time: f64) -> Result<()> {
@@ -463,35 +566,89 @@ fn dislocation_rows(csv: &mut CsvWriter, set: &nanoindent_dd::Dislocations, time
     Ok(())
 }
 
+/// What a checkpoint of a continuum-only run holds.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct ContinuumRunState {
+    model: crate::continuum::ContinuumModel,
+    /// Steps taken.
+    step: u64,
+    residual_depth: Option<f64>,
+    mean: MeanLoad,
+    curve: Vec<(f64, f64)>,
+    frames: Vec<(f64, String)>,
+    dd_frames: Vec<(f64, String)>,
+    /// The output files and their lengths at the checkpoint, bytes.
+    files: Vec<(String, u64)>,
+}
+
 /// `run` of a continuum-only model (`method = "gimp"`).
-fn run_continuum(cfg: Config, out: Option<&Path>) -> Result<()> {
-    let (mut model, described) = crate::continuum::build(&cfg)?;
-    let dir = output_dir(out, &cfg.output.dir)?;
-    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    nanoindent_io::write_atomic(&dir.join("config.toml"), cfg.to_toml().as_bytes())?;
+fn run_continuum(cfg: Config, out: Option<&Path>, resume: Option<&Path>) -> Result<()> {
+    let (fresh, described) = crate::continuum::build(&cfg)?;
+    let cfg_hash = crate::checkpointing::config_hash(&cfg);
     let tty = std::io::stderr().is_terminal();
-    let mut log = Log { file: std::fs::File::create(dir.join("log.txt"))?, echo: !tty };
     let wall = Instant::now();
     let steps = described["steps"].as_u64().unwrap_or(0);
-    log.line(&format!(
-        "nanoindent {} (continuum): {} material points, {} nodes, cell {:.3} Å, {steps} steps of {:.1} fs, output in {}",
-        env!("CARGO_PKG_VERSION"),
-        described["points"],
-        described["nodes"],
-        described["finest_cell_size_A"].as_f64().unwrap_or(0.0),
-        model.dt_ps * 1e3,
-        dir.display()
-    ))?;
+    let load_columns = ["step", "time_ps", "depth_A", "load_nN", "load_N_per_m", "load_x_nN", "load_mean_nN"];
+    let thermo_columns = ["step", "time_ps", "kinetic_eV", "strain_eV", "total_eV"];
+    let mut names = vec!["log.txt", "load_depth.csv", "thermo.csv"];
+    if fresh.dd.is_some() {
+        names.push("dislocations.csv");
+    }
+    let (dir, mut model, mut log, mut load_csv, mut thermo, mut dd_csv, start);
+    let (mut residual_depth, mut mean, mut curve, mut frames, mut dd_frames);
+    if let Some(d) = resume {
+        let (header, st): (_, ContinuumRunState) =
+            nanoindent_io::checkpoint::read(&d.join(crate::checkpointing::FILE))?;
+        dir = d.to_path_buf();
+        let len = |n: &str| crate::checkpointing::length_of(&st.files, n);
+        log = Log { file: nanoindent_io::checkpoint::reopen_at(&dir.join("log.txt"), len("log.txt")?)?, echo: !tty };
+        load_csv = CsvWriter::resume(&dir.join("load_depth.csv"), load_columns.len(), len("load_depth.csv")?)?;
+        thermo = CsvWriter::resume(&dir.join("thermo.csv"), thermo_columns.len(), len("thermo.csv")?)?;
+        dd_csv = match fresh.dd {
+            Some(_) => Some(CsvWriter::resume(
+                &dir.join("dislocations.csv"),
+                DISLOCATION_COLUMNS.len(),
+                len("dislocations.csv")?,
+            )?),
+            None => None,
+        };
+        ContinuumRunState { model, step: start, residual_depth, mean, curve, frames, dd_frames, .. } = st;
+        model.solver.hyperelastic = fresh.solver.hyperelastic.clone();
+        log.line(&format!(
+            "resumed from the checkpoint at step {} ({:.3} ps) by nanoindent {}",
+            header.step,
+            start as f64 * model.dt_ps,
+            env!("CARGO_PKG_VERSION")
+        ))?;
+    } else {
+        model = fresh;
+        dir = output_dir(out, &cfg.output.dir)?;
+        std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        nanoindent_io::write_atomic(&dir.join("config.toml"), cfg.to_toml().as_bytes())?;
+        log = Log { file: std::fs::File::create(dir.join("log.txt"))?, echo: !tty };
+        log.line(&format!(
+            "nanoindent {} (continuum): {} material points, {} nodes, cell {:.3} Å, {steps} steps of {:.1} fs, output in {}",
+            env!("CARGO_PKG_VERSION"),
+            described["points"],
+            described["nodes"],
+            described["finest_cell_size_A"].as_f64().unwrap_or(0.0),
+            model.dt_ps * 1e3,
+            dir.display()
+        ))?;
+        load_csv = CsvWriter::create(&dir.join("load_depth.csv"), &load_columns)?;
+        thermo = CsvWriter::create(&dir.join("thermo.csv"), &thermo_columns)?;
+        dd_csv = match model.dd {
+            Some(_) => Some(dislocations_csv(&dir)?),
+            None => None,
+        };
+        (residual_depth, mean, curve, frames, dd_frames) =
+            (None, MeanLoad::default(), Vec::new(), Vec::new(), Vec::new());
+        start = 0;
+    }
     let dt = model.dt_ps;
     let every = ((cfg.output.every_ps / dt).round() as u64).max(1);
     let dump_every = (cfg.output.dump_every_ps / dt).round() as u64;
-    let mut load_csv = CsvWriter::create(
-        &dir.join("load_depth.csv"),
-        &["step", "time_ps", "depth_A", "load_nN", "load_N_per_m", "load_x_nN", "load_mean_nN"],
-    )?;
-    let mut thermo =
-        CsvWriter::create(&dir.join("thermo.csv"), &["step", "time_ps", "kinetic_eV", "strain_eV", "total_eV"])?;
-    let mut frames: Vec<(f64, String)> = Vec::new();
+    let checkpoint_every = (cfg.output.checkpoint_every_ps / dt).round() as u64;
     let write_frame =
         |model: &crate::continuum::ContinuumModel, step: u64, frames: &mut Vec<(f64, String)>| -> Result<()> {
             let name = format!("points_{step:06}.vtu");
@@ -500,19 +657,14 @@ fn run_continuum(cfg: Config, out: Option<&Path>) -> Result<()> {
             nanoindent_io::write_atomic(&dir.join("points.pvd"), nanoindent_io::vtk::pvd_text(frames).as_bytes())?;
             Ok(())
         };
-    write_frame(&model, 0, &mut frames)?;
-    let mut dd_csv = match model.dd {
-        Some(_) => Some(dislocations_csv(&dir)?),
-        None => None,
-    };
-    let mut dd_frames: Vec<(f64, String)> = Vec::new();
     // dislocations: CSV rows at every output step, a ParaView frame with every points frame
-    let mut write_dd = |model: &crate::continuum::ContinuumModel,
-                        step: u64,
-                        frame: bool,
-                        frames: &mut Vec<(f64, String)>|
+    let write_dd = |model: &crate::continuum::ContinuumModel,
+                    csv: &mut Option<CsvWriter>,
+                    step: u64,
+                    frame: bool,
+                    frames: &mut Vec<(f64, String)>|
      -> Result<()> {
-        if let (Some(dd), Some(csv)) = (&model.dd, dd_csv.as_mut()) {
+        if let (Some(dd), Some(csv)) = (&model.dd, csv.as_mut()) {
             let time = step as f64 * dt;
             dislocation_rows(csv, &dd.set, time)?;
             if !frame {
@@ -528,13 +680,40 @@ fn run_continuum(cfg: Config, out: Option<&Path>) -> Result<()> {
         }
         Ok(())
     };
-    write_dd(&model, 0, true, &mut dd_frames)?;
-    let mut residual_depth: Option<f64> = None;
+    if start == 0 {
+        write_frame(&model, 0, &mut frames)?;
+        write_dd(&model, &mut dd_csv, 0, true, &mut dd_frames)?;
+    }
     let mut progress = Progress::new(steps, tty);
-    let mut mean = MeanLoad::default();
-    let mut curve: Vec<(f64, f64)> = Vec::new();
     let t_loop = Instant::now();
-    for s in 1..=steps {
+    for s in start + 1..=steps {
+        let stop = crate::checkpointing::stop_requested();
+        if stop || (checkpoint_every > 0 && s - 1 > start && (s - 1) % checkpoint_every == 0) {
+            if stop {
+                log.line(&format!(
+                    "t = {:.3} ps: interrupted; checkpoint written at step {}",
+                    (s - 1) as f64 * dt,
+                    s - 1
+                ))?;
+            }
+            load_csv.flush()?;
+            thermo.flush()?;
+            if let Some(c) = dd_csv.as_mut() {
+                c.flush()?;
+            }
+            let files = crate::checkpointing::file_lengths(&dir, &names)?;
+            let st = ContinuumRunState { model, step: s - 1, residual_depth, mean, curve, frames, dd_frames, files };
+            let saved = nanoindent_io::checkpoint::write(
+                &dir.join(crate::checkpointing::FILE),
+                &crate::checkpointing::header(cfg_hash, s - 1),
+                &st,
+            );
+            ContinuumRunState { model, residual_depth, mean, curve, frames, dd_frames, .. } = st;
+            saved?;
+            if stop {
+                return Err(crate::checkpointing::Interrupted { step: s - 1, dir }.into());
+            }
+        }
         let (depth, load) = model.step();
         mean.add(load.y);
         let time = s as f64 * dt;
@@ -561,7 +740,7 @@ fn run_continuum(cfg: Config, out: Option<&Path>) -> Result<()> {
         }
         let frame = (dump_every > 0 && s % dump_every == 0) || s == steps;
         if s % every == 0 || s == steps {
-            write_dd(&model, s, frame, &mut dd_frames)?;
+            write_dd(&model, &mut dd_csv, s, frame, &mut dd_frames)?;
         }
         if frame {
             write_frame(&model, s, &mut frames)?;
@@ -572,6 +751,7 @@ fn run_continuum(cfg: Config, out: Option<&Path>) -> Result<()> {
     let loop_s = t_loop.elapsed().as_secs_f64();
     let summary = serde_json::json!({
         "method": "gimp",
+        "resumed_at_step": (start > 0).then_some(start),
         "points": model.solver.points.len(),
         "steps": steps,
         "timestep_fs": dt * 1e3,
@@ -589,7 +769,7 @@ fn run_continuum(cfg: Config, out: Option<&Path>) -> Result<()> {
             "sources": dd.set.sources.len(),
             "obstacles": dd.set.obstacles.len(),
         })),
-        "point_updates_per_s": model.solver.points.len() as f64 * steps as f64 / loop_s,
+        "point_updates_per_s": model.solver.points.len() as f64 * (steps - start) as f64 / loop_s,
         "wall_time_s": wall.elapsed().as_secs_f64(),
         "threads": rayon::current_num_threads(),
     });

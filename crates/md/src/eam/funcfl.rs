@@ -10,7 +10,7 @@ use super::{EamTables, PotentialError};
 use nanoindent_core::units::HARTREE_BOHR_EV_A;
 
 /// The content of a funcfl file, on its own grids.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub(crate) struct Funcfl {
     mass: f64,
     drho: f64,

@@ -52,7 +52,7 @@ pub enum PotentialError {
 /// One r-grid interval of the density spline f(r) and the r·φ(r) spline (z2 in LAMMPS), packed in
 /// pairs — lane x holds f, lane y holds r·φ — so that one Horner evaluation on 2-wide registers
 /// gives both, with the same operations per lane as LAMMPS's scalar code.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
 #[repr(C, align(64))]
 struct RInterval {
     /// Value coefficients c3, c4, c5, c6 of (f, r·φ).
@@ -63,7 +63,7 @@ struct RInterval {
 }
 
 /// Tabulated single-element EAM on uniform grids, in LAMMPS's layout and units (eV, Å).
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Eam {
     /// What it was loaded from: `builtin:Cu-zjw04` or the file path.
     pub source: String,
@@ -84,7 +84,7 @@ pub struct Eam {
 }
 
 /// Raw tables on uniform grids starting at 0, as LAMMPS holds them after `file2array`.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct EamTables {
     /// Element symbol.
     pub element: String,

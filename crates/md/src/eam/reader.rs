@@ -87,7 +87,7 @@ impl<'a> LineReader<'a> {
 }
 
 /// The grid line "Nrho drho Nr dr cutoff" shared by funcfl and setfl files.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
 pub(crate) struct GridHeader {
     pub(crate) nrho: usize,
     pub(crate) drho: f64,

@@ -10,7 +10,7 @@ use super::{EamTables, PotentialError};
 use std::fmt::Write;
 
 /// One element of a setfl file.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct SetflElement {
     /// Symbol, e.g. "Cu".
     pub name: String,
@@ -29,7 +29,7 @@ pub struct SetflElement {
 }
 
 /// The content of a setfl file.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct SetflData {
     /// The three comment lines.
     pub comments: [String; 3],

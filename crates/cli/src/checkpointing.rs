@@ -1,0 +1,102 @@
+//! What makes a long run safe to stop: Ctrl-C asks the time loop to stop at the next step with a
+//! checkpoint, and `run --resume DIR` continues from the last checkpoint with the same numbers.
+
+use anyhow::{Context, Result, bail};
+use nanoindent_io::checkpoint::{self, Header};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// The checkpoint file of a run folder.
+pub const FILE: &str = "checkpoint.bin";
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+/// Installs the Ctrl-C handler (once per process): the first Ctrl-C asks the running time loop to
+/// write a checkpoint and stop; a second one ends the program at once.
+pub fn catch_ctrl_c() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let _ = ctrlc::set_handler(|| {
+            if STOP.swap(true, Ordering::SeqCst) {
+                eprintln!("second Ctrl-C: stopping without a checkpoint");
+                std::process::exit(130);
+            }
+            eprintln!("Ctrl-C: writing a checkpoint at the end of this step, then stopping");
+        });
+    });
+}
+
+/// Whether Ctrl-C asked the run to stop.
+pub fn stop_requested() -> bool {
+    STOP.load(Ordering::SeqCst)
+}
+
+/// The error a run ends with when Ctrl-C stopped it after a checkpoint (exit code 130).
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "interrupted at step {step}; the checkpoint is in {dir}: continue with `nanoindent run --resume {dir}`",
+    dir = .dir.display()
+)]
+pub struct Interrupted {
+    /// Steps taken.
+    pub step: u64,
+    /// The run folder.
+    pub dir: PathBuf,
+}
+
+/// The hash that ties a checkpoint to its configuration (of the canonical TOML text).
+pub fn config_hash(cfg: &crate::config::Config) -> u64 {
+    checkpoint::config_hash(&cfg.to_toml())
+}
+
+/// The header of a checkpoint written now.
+pub fn header(cfg_hash: u64, step: u64) -> Header {
+    Header {
+        format_version: checkpoint::FORMAT_VERSION,
+        program_version: env!("CARGO_PKG_VERSION").to_string(),
+        config_hash: cfg_hash,
+        step,
+    }
+}
+
+/// The lengths of the output files `names` of `dir`, bytes (what a resumed run cuts them back to).
+pub fn file_lengths(dir: &Path, names: &[&str]) -> Result<Vec<(String, u64)>> {
+    names
+        .iter()
+        .map(|n| {
+            let p = dir.join(n);
+            let len = std::fs::metadata(&p).with_context(|| format!("cannot read {}", p.display()))?.len();
+            Ok((n.to_string(), len))
+        })
+        .collect()
+}
+
+/// The saved length of output file `name`.
+pub fn length_of(files: &[(String, u64)], name: &str) -> Result<u64> {
+    match files.iter().find(|(n, _)| n == name) {
+        Some(&(_, len)) => Ok(len),
+        None => bail!("the checkpoint does not know the output file {name}"),
+    }
+}
+
+/// Checks that the checkpoint in `dir` belongs to `cfg`, and returns its header.
+pub fn check_belongs(dir: &Path, cfg: &crate::config::Config) -> Result<Header> {
+    let path = dir.join(FILE);
+    if !path.exists() {
+        bail!(
+            "--resume {}: there is no {FILE} in it (checkpoints are written every output.checkpoint_every_ps and on Ctrl-C)",
+            dir.display()
+        );
+    }
+    let header = checkpoint::read_header(&path)?;
+    let hash = config_hash(cfg);
+    if header.config_hash != hash {
+        bail!(
+            "--resume {}: its checkpoint was written for another configuration (hash {:016x}, this one {hash:016x}); \
+             resume with the run's own config.toml and no --set, or start a new run",
+            dir.display(),
+            header.config_hash
+        );
+    }
+    Ok(header)
+}
