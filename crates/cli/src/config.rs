@@ -643,6 +643,10 @@ pub struct Output {
     /// only when interrupted by Ctrl-C).
     #[serde(default = "default_checkpoint_ps")]
     pub checkpoint_every_ps: f64,
+    /// Whether every trajectory frame also gets the pictures `snapshot_NNNNNN.png` (the whole
+    /// model) and `closeup_NNNNNN.png` (the atoms under the indenter).
+    #[serde(default = "default_snapshots")]
+    pub snapshots: bool,
 }
 
 fn default_dir() -> String {
@@ -657,6 +661,9 @@ fn default_dump_ps() -> f64 {
 fn default_checkpoint_ps() -> f64 {
     10.0
 }
+fn default_snapshots() -> bool {
+    true
+}
 
 impl Default for Output {
     fn default() -> Self {
@@ -665,6 +672,7 @@ impl Default for Output {
             every_ps: default_every_ps(),
             dump_every_ps: default_dump_ps(),
             checkpoint_every_ps: default_checkpoint_ps(),
+            snapshots: default_snapshots(),
         }
     }
 }

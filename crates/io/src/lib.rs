@@ -1,11 +1,12 @@
 //! `nanoindent-io`: the file formats `nanoindent` reads and writes. It knows plain arrays, not the
 //! physics: extended XYZ ([`xyz`]), LAMMPS text dumps ([`lammps_dump`]), CSV tables ([`csv`])
-//! line plots ([`plot`]) and checkpoints ([`checkpoint`]).
+//! line plots ([`plot`]), snapshot pictures ([`snapshot`]) and checkpoints ([`checkpoint`]).
 
 pub mod checkpoint;
 pub mod csv;
 pub mod lammps_dump;
 pub mod plot;
+pub mod snapshot;
 pub mod vtk;
 pub mod xyz;
 

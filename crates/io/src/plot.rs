@@ -24,7 +24,8 @@ pub struct PlotError {
     pub message: String,
 }
 
-fn register_font() {
+/// Registers the embedded font (once per process).
+pub(crate) fn register_font() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);

@@ -214,10 +214,13 @@ fn curve_summary(curve: &[(f64, f64)]) -> (f64, f64, Option<usize>) {
     (max_load, depth_at_max, first_load_drop(&depths[..=deepest], &loads[..=deepest]))
 }
 
-/// Writes one dump frame of the model.
-fn dump(model: &MdModel, w: &mut DumpWriter) -> Result<()> {
+/// Writes one dump frame of the model, and its snapshot pictures when `pictures` is set.
+fn dump(model: &MdModel, w: &mut DumpWriter, pictures: Option<&Path>) -> Result<()> {
     let a = &model.sys.atoms;
     let csp = centro_symmetry(a, &model.sys.nlist, model.lattice.r0_a);
+    if let Some(dir) = pictures {
+        snapshots(model, &csp, dir)?;
+    }
     // a coupled model's atoms in the workpiece frame, where its continuum is
     let shift = model.coupling.as_ref().map_or(nanoindent_core::Vec2::ZERO, |c| c.offset);
     let rows: Vec<Vec<f64>> = (0..a.len())
@@ -265,6 +268,82 @@ fn run_config(a: &RunArgs) -> Result<Config> {
         (Some(dir), None) => read_config(Some(&dir.join("config.toml")), &a.sets),
         _ => read_config(a.config.as_deref(), &a.sets),
     }
+}
+
+/// Writes `snapshot_NNNNNN.png` (the whole model: atoms by slip indicator `csp`, continuum cells
+/// by σ_y, discrete dislocations) and `closeup_NNNNNN.png` (the atoms under the indenter).
+fn snapshots(model: &MdModel, csp: &[f64], dir: &Path) -> Result<()> {
+    use nanoindent_core::units::EV_PER_A3_TO_GPA;
+    use nanoindent_io::snapshot::{Snapshot, write_png};
+    let step = model.sys.step;
+    let time = step as f64 * model.sys.dt_ps;
+    let shift = model.coupling.as_ref().map_or(nanoindent_core::Vec2::ZERO, |c| c.offset);
+    let at = &model.sys.atoms;
+    let atoms: Vec<[f64; 3]> = (0..at.len()).map(|k| [at.x[k].x + shift.x, at.x[k].y + shift.y, csp[k]]).collect();
+    let (mut cells, mut dislocations) = (Vec::new(), Vec::new());
+    if let Some(c) = &model.coupling {
+        let p = &c.solver.points;
+        cells = (0..p.len())
+            .map(|k| [p.x[k].x, p.x[k].y, p.half_width[k], p.stress[k].yy / model.thickness_a * EV_PER_A3_TO_GPA])
+            .collect();
+        if let Some(dd) = &c.dd {
+            dislocations = dd
+                .set
+                .list
+                .iter()
+                .filter(|d| d.state == nanoindent_dd::State::Dd)
+                .map(|d| [d.x.x, d.x.y, f64::from(d.sign)])
+                .collect();
+        }
+    }
+    let tip = model.tip(model.motion.depth_a) + shift;
+    let outline: Vec<(f64, f64)> = match model.shape {
+        Some(shape) => {
+            let reach = match shape {
+                nanoindent_core::Shape::Cylinder { radius_a } => radius_a,
+                nanoindent_core::Shape::Wedge { .. } => 60.0,
+            };
+            (0..=80)
+                .filter_map(|k| {
+                    let dx = reach * (k as f64 / 40.0 - 1.0);
+                    shape.profile(dx).map(|h| (tip.x + dx, tip.y + h))
+                })
+                .collect()
+        }
+        None => Vec::new(),
+    };
+    // the whole model
+    let (mut lo, mut hi) = (nanoindent_core::Vec2::splat(f64::MAX), nanoindent_core::Vec2::splat(f64::MIN));
+    for q in atoms.iter().map(|a| [a[0], a[1]]).chain(cells.iter().map(|c| [c[0], c[1]])) {
+        lo = lo.min(nanoindent_core::Vec2::new(q[0], q[1]));
+        hi = hi.max(nanoindent_core::Vec2::new(q[0], q[1]));
+    }
+    let pad = 0.02 * (hi.x - lo.x);
+    let title = format!("t = {time:.1} ps, depth {:.2} Å", model.motion.depth_a);
+    let whole = Snapshot {
+        title: &title,
+        window: [lo.x - pad, hi.x + pad, lo.y - pad, hi.y + pad + 0.04 * (hi.x - lo.x)],
+        cells: &cells,
+        cell_label: "σ_y (GPa)",
+        atoms: &atoms,
+        r0_a: model.lattice.r0_a,
+        dislocations: &dislocations,
+        indenter: &outline,
+    };
+    write_png(&dir.join(format!("snapshot_{step:06}.png")), &whole)?;
+    // the atoms under the indenter: a coupled model's MD region, a third of a pure-MD workpiece
+    let (alo, ahi) = atoms.iter().fold((f64::MAX, f64::MIN), |(l, h), a| (l.min(a[0]), h.max(a[0])));
+    let share = if model.coupling.is_some() { 1.05 } else { 1.0 / 3.0 };
+    let w = ((ahi - alo) * share).max(60.0);
+    let top = model.surface_y + shift.y;
+    let close = Snapshot {
+        window: [tip.x - 0.5 * w, tip.x + 0.5 * w, top - 0.6 * w, top + 0.08 * w],
+        cells: &[],
+        dislocations: &[],
+        ..whole
+    };
+    write_png(&dir.join(format!("closeup_{step:06}.png")), &close)?;
+    Ok(())
 }
 
 /// `run`.
@@ -375,7 +454,7 @@ pub fn run(a: RunArgs) -> Result<()> {
         dumps = DumpWriter::create(&dir.join("atoms.lammpstrj"))?;
         model.sys.options.per_atom_energy = true;
         model.sys.compute_forces();
-        dump(&model, &mut dumps)?;
+        dump(&model, &mut dumps, cfg.output.snapshots.then_some(dir.as_path()))?;
         // a coupled model's continuum: ParaView frames with the atom frames
         point_frames = Vec::new();
         if let Some(c) = &model.coupling {
@@ -389,6 +468,7 @@ pub fn run(a: RunArgs) -> Result<()> {
         start = 0;
     }
     let rep = model.relax.expect("relaxed");
+    let pictures = cfg.output.snapshots.then_some(dir.as_path());
     let dt = model.sys.dt_ps;
     let every = ((cfg.output.every_ps / dt).round() as u64).max(1);
     let dump_every = (cfg.output.dump_every_ps / dt).round() as u64;
@@ -477,7 +557,7 @@ pub fn run(a: RunArgs) -> Result<()> {
             progress.update(s, format!("t {time:.2} ps  depth {depth:.2} Å  load {mean_nn:.2} nN"));
         }
         if dump_now {
-            dump(&model, &mut dumps)?;
+            dump(&model, &mut dumps, pictures)?;
             if let Some(c) = &model.coupling {
                 let name = format!("points_{s:06}.vtu");
                 crate::continuum::write_points(&c.solver, &dir.join(&name))?;
