@@ -7,6 +7,7 @@ mod continuum;
 mod coupled;
 mod indent;
 mod model;
+mod studies;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -34,6 +35,8 @@ enum Command {
     Run(commands::run::RunArgs),
     /// Validate a scenario and print the derived model without running it.
     Check(commands::run::CheckArgs),
+    /// Run the studies of the paper and write a report with plots and the paper's claims beside ours.
+    Reproduce(commands::reproduce::Args),
     /// Benchmarks.
     #[command(subcommand)]
     Bench(commands::bench::Bench),
@@ -65,6 +68,7 @@ fn main() -> ExitCode {
         Command::Bench(b) => commands::bench::run(b),
         Command::Run(a) => commands::run::run(a),
         Command::Check(a) => commands::run::check(a),
+        Command::Reproduce(a) => commands::reproduce::run(a),
     });
     match result {
         Ok(()) => ExitCode::SUCCESS,

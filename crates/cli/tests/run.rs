@@ -306,3 +306,63 @@ fn equilibration_starts_the_indentation_at_the_initial_temperature() {
     assert!((mean - 300.0).abs() < 40.0, "mean temperature {mean} K");
     std::fs::remove_dir_all(&out).ok();
 }
+
+#[test]
+fn every_run_of_reproduce_passes_check_in_both_modes() {
+    for quick in [false, true] {
+        let out = tmp(if quick { "plan-quick" } else { "plan" });
+        let mut cmd = bin();
+        cmd.current_dir(root()).args(["reproduce", "--dry-run", "--out"]).arg(&out);
+        if quick {
+            cmd.arg("--quick");
+        }
+        let o = cmd.output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{err}");
+        assert!(err.contains("11 studies, 28 runs"), "{err}");
+        for id in ["fig05", "fig06_K500", "fig07b_v1.8", "fig09_R14.4", "fig10_md", "fig11", "fig14_T300"] {
+            assert!(err.contains(id), "{id} is not in the plan: {err}");
+        }
+        std::fs::remove_dir_all(&out).ok();
+    }
+    // a study that does not exist
+    let o = bin().current_dir(root()).args(["reproduce", "--dry-run", "--only", "fig99"]).output().unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no such study"));
+}
+
+#[test]
+fn reproduce_writes_a_report_with_plots_and_the_papers_claims() {
+    let out = tmp("report");
+    let o = bin()
+        .current_dir(root())
+        .args(["reproduce", "--quick", "--only", "fig13", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("| the paper | our runs | agrees |"), "{md}");
+    assert!(md.contains("the temperature rises fastest at 360 m/s"), "{md}");
+    // the claim holds: the faster the indenter, the faster the heating
+    assert!(md.contains("| yes |"), "{md}");
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.starts_with("<!DOCTYPE html>") && html.contains("<img class=\"plot\" src=\"fig13_1.png\""));
+    assert_eq!(&std::fs::read(out.join("fig13_1.png")).unwrap()[1..4], b"PNG");
+    assert!(out.join("fig13_1.svg").exists());
+    for r in ["fig13_v36", "fig13_v72", "fig13_v360"] {
+        assert!(out.join("runs").join(r).join("config.toml").exists(), "{r}");
+    }
+    // a second call keeps the finished runs and only writes the report again
+    let t = std::time::Instant::now();
+    let o = bin()
+        .current_dir(root())
+        .args(["reproduce", "--quick", "--only", "fig13", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("(3 already done)"));
+    assert!(t.elapsed().as_secs() < 5);
+    std::fs::remove_dir_all(&out).ok();
+}

@@ -4,6 +4,7 @@ pub mod bench;
 pub mod forces;
 pub mod lattice;
 pub mod potential;
+pub mod reproduce;
 pub mod run;
 
 /// Writes `text` and a newline to standard output. A reader that has gone (`nanoindent check … |

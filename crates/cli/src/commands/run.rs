@@ -292,7 +292,7 @@ fn snapshots(model: &MdModel, csp: &[f64], dir: &Path) -> Result<()> {
                 .list
                 .iter()
                 .filter(|d| d.state == nanoindent_dd::State::Dd)
-                .map(|d| [d.x.x, d.x.y, f64::from(d.sign)])
+                .map(|d| [d.x.x, d.x.y, d.sign])
                 .collect();
         }
     }
