@@ -25,6 +25,8 @@ pub enum PlotKind {
     LoadDepth,
     /// Temperature (K) against time (ps).
     TemperatureTime,
+    /// Indenter depth (Å) against time (ps): the velocity history.
+    DepthTime,
 }
 
 /// A figure of the paper.
@@ -501,7 +503,10 @@ pub fn all() -> Vec<Study> {
             run("fig06_K500", "fig06_contact_K500.toml", "K = 500 eV/Å³", &[], md_quick(72.0)),
             run("fig06_K1000", "fig06_contact_K1000.toml", "K = 1000 eV/Å³", &[], md_quick(72.0)),
         ],
-        plots: vec![(PlotKind::LoadDepth, "Fig. 6: contact laws (load 72 m/s, hold 5 ps, unload)".into(), vec![0, 1, 2])],
+        plots: vec![
+            (PlotKind::DepthTime, "Fig. 6a: the indenter's history (72 m/s in, 5 ps hold, 72 m/s out)".into(), vec![0]),
+            (PlotKind::LoadDepth, "Fig. 6b-d: contact laws".into(), vec![0, 1, 2]),
+        ],
         snapshots: false,
         claims: fig06_claims,
         notes: "Pure MD of a 40 nm × 20 nm workpiece, R = 3.6 nm (the paper does not size these runs). Quick: 30 nm × 15 nm, to 1.2 nm.",

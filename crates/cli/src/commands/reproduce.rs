@@ -295,6 +295,7 @@ fn write_report(out: &Path, studies: &[Study], quick: bool, run_seconds: f64, jo
                     let pts = match kind {
                         PlotKind::LoadDepth => r.curve.clone(),
                         PlotKind::TemperatureTime => r.temperature.clone(),
+                        PlotKind::DepthTime => r.time_depth.clone(),
                     };
                     (r.label.clone(), pts)
                 })
@@ -304,6 +305,7 @@ fn write_report(out: &Path, studies: &[Study], quick: bool, run_seconds: f64, jo
             let (xl, yl) = match kind {
                 PlotKind::LoadDepth => ("depth (Å)", "load (nN per layer)"),
                 PlotKind::TemperatureTime => ("time (ps)", "temperature (K)"),
+                PlotKind::DepthTime => ("time (ps)", "depth (Å)"),
             };
             nanoindent_io::plot::line_plot(&stem, title, xl, yl, &series)?;
             plots.push((rel(out, &stem.with_extension("png")), rel(out, &stem.with_extension("svg"))));
