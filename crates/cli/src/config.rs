@@ -303,6 +303,10 @@ pub struct Coupling {
     /// strain's norm of it (and nearer to it than to zero).
     #[serde(default = "default_detection_tolerance")]
     pub detection_tolerance: f64,
+    /// Hand discrete dislocations driven into the MD region back to the atoms after they have
+    /// been held at its border this long, ps (0: never, they stay held; experimental).
+    #[serde(default = "default_return_after_held", rename = "return_after_held_ps")]
+    pub return_after_held_ps: f64,
 }
 
 fn default_detection_every() -> u64 {
@@ -310,6 +314,9 @@ fn default_detection_every() -> u64 {
 }
 fn default_detection_tolerance() -> f64 {
     0.3
+}
+fn default_return_after_held() -> f64 {
+    0.5
 }
 
 fn default_band_damping() -> f64 {
@@ -332,6 +339,7 @@ impl Default for Coupling {
             continuum_viscosity_a2_per_ps: default_continuum_viscosity(),
             detection_every_steps: default_detection_every(),
             detection_tolerance: default_detection_tolerance(),
+            return_after_held_ps: default_return_after_held(),
         }
     }
 }
@@ -858,6 +866,9 @@ impl Config {
                     "coupling.continuum_viscosity_A2_per_ps = {}: must be 0 or more",
                     c.continuum_viscosity_a2_per_ps
                 );
+            }
+            if !(c.return_after_held_ps.is_finite() && c.return_after_held_ps >= 0.0) {
+                bail!("coupling.return_after_held_ps = {}: must be 0 (never) or more", c.return_after_held_ps);
             }
             if !(c.detection_tolerance.is_finite() && c.detection_tolerance > 0.0 && c.detection_tolerance < 0.5) {
                 bail!(

@@ -34,17 +34,42 @@ use std::time::Instant;
 /// step, which would send a shock through it), ps.
 pub const PASS_RAMP_PS: f64 = 0.5;
 
-/// ũ of the discrete dislocations of `set` at `x` (workpiece frame), those in `ramping` (id,
-/// time passed) weighted by the fraction of `PASS_RAMP_PS` elapsed at `t_ps`, Å.
-fn ramped_tilde(set: &nanoindent_dd::Dislocations, ramping: &[(u64, f64)], t_ps: f64, x: Vec2) -> Vec2 {
+/// ũ of the discrete dislocations of `set` at `x` (workpiece frame), Å: those in `ramping` (id,
+/// time passed) weighted by the fraction of `PASS_RAMP_PS` elapsed at `t_ps`, and those in
+/// `leaving` (the dislocation as it was in the continuum, time returned to the atoms) by the
+/// fraction still to go.
+fn ramped_tilde(
+    set: &nanoindent_dd::Dislocations,
+    ramping: &[(u64, f64)],
+    leaving: &[(nanoindent_dd::Dislocation, f64)],
+    t_ps: f64,
+    x: Vec2,
+) -> Vec2 {
     let full = set.tilde_displacement(x);
-    ramping.iter().fold(full, |u, &(id, t0)| {
+    let u = ramping.iter().fold(full, |u, &(id, t0)| {
         let w = ((t_ps - t0) / PASS_RAMP_PS).clamp(0.0, 1.0);
         match set.list.iter().find(|d| d.id == id && d.state != nanoindent_dd::State::Md) {
             Some(d) => u - set.displacement_of(d, x) * (1.0 - w),
             None => u,
         }
+    });
+    leaving.iter().fold(u, |u, (d, t0)| {
+        let w = ((t_ps - t0) / PASS_RAMP_PS).clamp(0.0, 1.0);
+        u + set.displacement_of(d, x) * (1.0 - w)
     })
+}
+
+/// A discrete dislocation handed back to the atoms.
+#[derive(Clone, Copy, Debug)]
+pub struct Returned {
+    /// Its id in the continuum's set.
+    pub id: u64,
+    /// Its core in the continuum, at the MD region's border (workpiece frame), Å.
+    pub from: Vec2,
+    /// Its core in the atoms, past the detection band (workpiece frame), Å.
+    pub to: Vec2,
+    /// What the detection band found of it after the hand-over (None: nothing, a defect).
+    pub found: Option<Detection>,
 }
 
 /// The continuum side of a coupled model and its handshake state.
@@ -97,6 +122,18 @@ pub struct Coupling {
     pending: Vec<Vec2>,
     /// Passed dislocations whose ũ still ramps up in the boundary data: id and time of passing.
     ramping: Vec<(u64, f64)>,
+    /// Dislocations handed back to the atoms whose ũ still ramps down: the dislocation as it was
+    /// in the continuum, and the time it was handed back.
+    leaving: Vec<(nanoindent_dd::Dislocation, f64)>,
+    /// Discrete dislocations held at the MD region's border while driven into it: id and the
+    /// time the hold began; held for `return_after_ps` without a break, they are handed to the
+    /// atoms at the next [`Coupling::return_held`].
+    returning: Vec<(u64, f64)>,
+    /// How long a dislocation must be held at the border before it returns to the atoms, ps
+    /// (0: never).
+    pub return_after_ps: f64,
+    /// Dislocations handed back from the continuum to the atoms so far.
+    pub returned: usize,
     /// ũ at the driven and incommunicado atoms at the last continuum step, Å, and its rate
     /// over the current one, Å/ps.
     tilde_drive: Vec<Vec2>,
@@ -287,6 +324,10 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
         tilde_inner: Vec::new(),
         pending: Vec::new(),
         ramping: Vec::new(),
+        leaving: Vec::new(),
+        returning: Vec::new(),
+        return_after_ps: c.return_after_held_ps,
+        returned: 0,
         tilde_drive: Vec::new(),
         tilde_rate: Vec::new(),
         scratch_u: Vec::new(),
@@ -358,14 +399,13 @@ impl Coupling {
             // superposition data
             let inv = 1.0 / self.dt_ps;
             self.ramping.retain(|&(_, t0)| self.time_ps - t0 < PASS_RAMP_PS + 1e-9);
+            self.leaving.retain(|&(_, t0)| self.time_ps - t0 < PASS_RAMP_PS + 1e-9);
             let set = &dd.set;
             let mut now = std::mem::take(&mut self.scratch_u);
             now.clear();
-            now.extend(
-                self.inner_nodes
-                    .iter()
-                    .map(|&n| ramped_tilde(set, &self.ramping, self.time_ps, self.solver.grid.node_position(n))),
-            );
+            now.extend(self.inner_nodes.iter().map(|&n| {
+                ramped_tilde(set, &self.ramping, &self.leaving, self.time_ps, self.solver.grid.node_position(n))
+            }));
             let g = &mut self.solver.grid;
             if self.tilde_inner.len() == now.len() {
                 for ((&n, u), u0) in self.inner_nodes.iter().zip(&now).zip(&self.tilde_inner) {
@@ -388,8 +428,8 @@ impl Coupling {
         self.solver.step(self.dt_ps);
         self.gimp_seconds += t_gimp.elapsed().as_secs_f64();
         if let Some(dd) = self.dd.as_mut() {
-            // glide; a dislocation that would enter the MD region is held at its border
-            // (handing it back to the atoms is not built)
+            // glide; a dislocation that would enter the MD region is held at its border, and
+            // with a detection band handed to the atoms at the next check (`return_held`)
             dd.superposition.hat_stress(&self.solver, &dd.set, &mut dd.query, &mut dd.hat);
             // (positions by id: the step may remove annihilated pairs and add new dipoles)
             self.scratch_at.clear();
@@ -399,23 +439,32 @@ impl Coupling {
             dd.totals.annihilations += e.annihilations;
             dd.totals.nucleations += e.nucleations;
             let limit = -2.0 * self.solver.grid.finest_h();
+            let mut held_now = Vec::new();
             for d in dd.set.list.iter_mut().filter(|d| d.state == nanoindent_dd::State::Dd) {
                 let Some(&(_, x0)) = self.scratch_at.iter().find(|a| a.0 == d.id) else { continue };
                 if self.zones.depth(d.x) > limit && self.zones.depth(d.x) > self.zones.depth(x0) {
                     d.x = x0;
                     self.held += 1;
+                    held_now.push(d.id);
+                }
+            }
+            // a hold that breaks starts again
+            if self.return_after_ps > 0.0 && self.detection.is_some() {
+                let t = self.time_ps;
+                self.returning.retain(|r| held_now.contains(&r.0));
+                for id in held_now {
+                    if !self.returning.iter().any(|r| r.0 == id) {
+                        self.returning.push((id, t));
+                    }
                 }
             }
             // ũ at the driven and incommunicado atoms: its rate over this step moves them
             let set = &dd.set;
             let mut end = std::mem::take(&mut self.scratch_u);
             end.clear();
-            end.extend(
-                self.outer
-                    .iter()
-                    .chain(&self.band)
-                    .map(|&k| ramped_tilde(set, &self.ramping, self.time_ps + self.dt_ps, atoms.x[k] + self.offset)),
-            );
+            end.extend(self.outer.iter().chain(&self.band).map(|&k| {
+                ramped_tilde(set, &self.ramping, &self.leaving, self.time_ps + self.dt_ps, atoms.x[k] + self.offset)
+            }));
             let inv = 1.0 / self.dt_ps;
             self.tilde_rate.clear();
             if self.tilde_drive.len() == end.len() {
@@ -541,6 +590,116 @@ impl Coupling {
         self.ramping.push((id, self.time_ps));
         self.passed += 1;
         Some(to)
+    }
+
+    /// Hands the discrete dislocations held at the MD region's border while driven into it back
+    /// to the atoms (the reverse of passing): the core moves along its slip plane from the
+    /// border to just past the detection band, every mobile atom gets the displacement
+    /// difference u(x − x_new) − u(x − x_old) (the cut on the segment between them), the
+    /// continuum takes the jump up through `pending` while the dislocation's ũ ramps down over
+    /// [`PASS_RAMP_PS`], and the band's triangles that the slip crossed are marked as slipped and
+    /// tracked, so that the band does not pass it straight out again.
+    pub fn return_held(&mut self, atoms: &mut Atoms) -> Vec<Returned> {
+        let due = self.time_ps - self.return_after_ps + 1e-9;
+        let ids: Vec<u64> = self.returning.iter().filter(|r| r.1 <= due).map(|r| r.0).collect();
+        self.returning.retain(|r| r.1 > due);
+        let mut out = Vec::new();
+        let Some(band) = self.detection.as_ref() else { return out };
+        let r0 = band.r0_a;
+        let h = self.solver.grid.finest_h();
+        // past the band (1 to 3.5 r0 inside the inner zone) by a spacing and a half
+        let target = self.zones.outer_a + self.zones.incommunicado_a + self.zones.inner_a + 5.0 * r0;
+        for id in ids {
+            let Some(dd) = self.dd.as_mut() else { break };
+            let Some(k) = dd.set.list.iter().position(|d| d.id == id && d.state == nanoindent_dd::State::Dd) else {
+                continue;
+            };
+            let d = dd.set.list[k];
+            let s = nanoindent_coupling::detection::slip_direction(d.slip);
+            let e = if self.zones.depth(d.x + s * h) > self.zones.depth(d.x) { s } else { -s };
+            let mut to = d.x;
+            let mut ok = true;
+            while self.zones.depth(to) < target {
+                to += e * (0.25 * h);
+                if (to - d.x).length() > 4.0 * (target + 2.0 * h) || to.y > self.zones.hi.y - 3.0 * r0 {
+                    ok = false;
+                    break;
+                }
+            }
+            // beyond its new core the plane must reach the free surface inside the MD region: a
+            // dislocation with a net Burgers vector inside the ring of inner-zone nodes whose cut
+            // crossed that ring again (a 0° plane, or one that leaves through the far side)
+            // would make the continuum jump by b there — it stays held
+            let mut ahead = to;
+            let ring = self.zones.outer_a + self.zones.incommunicado_a + self.zones.inner_a;
+            loop {
+                ahead += e * (0.5 * h);
+                if ahead.y >= self.zones.hi.y {
+                    break;
+                }
+                if self.zones.depth(ahead) < ring {
+                    ok = false;
+                    break;
+                }
+            }
+            if !ok {
+                continue;
+            }
+            // Δu = u(x − x_new) − u(x − x_old) with the dislocation's own cut: the plane between
+            // the two cores slips if the cut trails behind it (it came from the continuum) and
+            // slips back if the cut runs ahead of it (it left the atoms earlier and now
+            // returns the way it came)
+            let from = d.x;
+            let at_to = nanoindent_dd::Dislocation { x: to, ..d };
+            let set = &dd.set;
+            let jump = |p: Vec2| set.displacement_of(&at_to, p) - set.displacement_of(&d, p);
+            for a in 0..atoms.len() {
+                if !atoms.fixed[a] {
+                    let u = jump(atoms.x[a] + self.offset);
+                    atoms.x[a] += u;
+                    for snapshot in self.history.iter_mut() {
+                        if let Some(hst) = snapshot.get_mut(a) {
+                            *hst += u;
+                        }
+                    }
+                }
+            }
+            if self.pending.len() != self.inner_nodes.len() {
+                self.pending = vec![Vec2::ZERO; self.inner_nodes.len()];
+            }
+            for (&n, p) in self.inner_nodes.iter().zip(self.pending.iter_mut()) {
+                *p += jump(self.solver.grid.node_position(n));
+            }
+            self.leaving.push((d, self.time_ps));
+            let m = &mut dd.set.list[k];
+            m.state = nanoindent_dd::State::Md;
+            m.x = to;
+            self.returned += 1;
+            // the band's triangles on its plane have slipped: they keep that slip, and the
+            // dislocation is tracked as one the band knows
+            let band = self.detection.as_mut().expect("a band");
+            let spacing = band.plane_spacing();
+            let mut found: Option<Detection> = None;
+            for mut f in band.detect(&atoms.x) {
+                let c = f.centroid + self.offset;
+                // (the planes next to it too: the core's sudden arrival strains them as well)
+                if f.slip != d.slip || (c - to).dot(s.perp()).abs() > 1.5 * spacing {
+                    continue;
+                }
+                band.accept(&f);
+                f.centroid = c;
+                // the one on its own plane and nearest to its core
+                let score = |x: Vec2| 100.0 * (x - to).dot(s.perp()).abs() + (x - to).length();
+                if found.is_none_or(|g| score(g.centroid) > score(c)) {
+                    found = Some(f);
+                }
+            }
+            if let Some(f) = found {
+                self.tracks.push((f.slip, f.sense, f.centroid));
+            }
+            out.push(Returned { id, from, to, found });
+        }
+        out
     }
 
     /// Checks the detection band at atom positions `x` (MD frame): the dislocations found since
@@ -818,5 +977,83 @@ mod passing_tests {
         // and the atoms no longer hold it: the band finds nothing more
         assert!(c.check_and_pass(&mut model.sys.atoms).is_empty());
         assert_eq!(c.passed, 1);
+    }
+
+    #[test]
+    fn a_discrete_dislocation_driven_into_the_md_region_returns_to_the_atoms_and_the_band_finds_it() {
+        let text = "method = \"coupled\"\n[workpiece]\nwidth_nm = 40.0\nheight_nm = 25.0\nsides = \"free\"\n[md]\nregion_width_nm = 13.3\nregion_height_nm = 10.0\n[gimp]\nlevels = 3\n[dislocations]\n[run]\nduration_ps = 1.0\n";
+        let cfg = Config::parse("test", text, &[]).unwrap();
+        let (mut model, _) = build(&cfg).unwrap();
+        model.prepare(&cfg).unwrap();
+        let r0 = model.lattice.r0_a;
+        let c = model.coupling.as_mut().unwrap();
+        let h = c.solver.grid.finest_h();
+        // a discrete dislocation on the 60° system just below the MD region near its left end,
+        // half a plane spacing off a lattice row; its plane runs up-right through the atoms to
+        // the surface between the side zones. Held there while driven in, it is due for return.
+        // A second one on the 0° system at the left side is not: its plane would cross the whole
+        // MD region.
+        let s = slip_direction(1);
+        let x_c = Vec2::new(c.zones.lo.x + 10.0, c.zones.lo.y - 1.5 * h) + s.perp() * (0.25 * 3f64.sqrt() * r0);
+        let y0 = c.zones.hi.y - 0.35 * (c.zones.hi.y - c.zones.lo.y);
+        let x_flat = Vec2::new(c.zones.lo.x - 1.5 * h, y0) + Vec2::new(0.0, 0.25 * 3f64.sqrt() * r0);
+        let dd = c.dd.as_mut().unwrap();
+        let id = dd.set.add(x_c, 1, -1.0, 1.0, 0.0);
+        c.return_after_ps = 1.0;
+        c.returning.push((id, c.time_ps - 1.0));
+        let before: Vec<Vec2> = model.sys.atoms.x.clone();
+        let back = c.return_held(&mut model.sys.atoms);
+        assert_eq!(back.len(), 1);
+        let r = back[0];
+        // into the atoms along its own plane, past the band
+        let moved = r.to - r.from;
+        assert!(moved.perp_dot(s).abs() < 1e-9 * moved.length(), "{moved}");
+        let band_inner = c.zones.outer_a + c.zones.incommunicado_a + c.zones.inner_a + 3.5 * r0;
+        assert!(c.zones.depth(r.to) > band_inner, "core at zone depth {}", c.zones.depth(r.to));
+        // the band finds it on that plane, with its slip system and Burgers vector
+        let f = r.found.expect("the band finds the returned dislocation");
+        assert_eq!(f.slip, 1, "{f:?}");
+        assert!((f.centroid - r.to).dot(s.perp()).abs() < 0.5 * 0.75f64.sqrt() * r0, "{f:?} vs {r:?}");
+        // (the Burgers vector that the slip in the band gives a dislocation that crossed it in
+        // its direction of motion, inwards)
+        let (slip, sign, _) = f.continued(moved.normalize());
+        assert_eq!((slip, sign), (1, -1.0), "{f:?}");
+        // the continuum no longer carries it, the atoms have slipped by b across its plane
+        let d = c.dd.as_ref().unwrap().set.list.iter().find(|d| d.id == id).copied().unwrap();
+        assert_eq!(d.state, nanoindent_dd::State::Md);
+        assert_eq!(c.returned, 1);
+        let a = &model.sys.atoms;
+        let to_segment = |p: Vec2| {
+            let t = ((p - r.from).dot(moved) / moved.length_squared()).clamp(0.0, 1.0);
+            (p - (r.from + moved * t)).length()
+        };
+        let far: Vec<usize> =
+            (0..a.len()).filter(|&k| !a.fixed[k] && to_segment(a.x[k] + c.offset) > 20.0 * r0).collect();
+        assert!(far.len() > 100, "{}", far.len());
+        let slip_far = far.iter().map(|&k| (a.x[k] - before[k]).length()).fold(0.0, f64::max);
+        assert!(slip_far < 0.3 * r0, "atoms far from the slipped segment hardly move: {slip_far} Å");
+        let near_max = (0..a.len()).map(|k| (a.x[k] - before[k]).length()).fold(0.0, f64::max);
+        assert!(near_max > 0.4 * r0 && near_max < 0.75 * r0, "by about b/2 beside the segment: {near_max} Å");
+        // and it is not passed straight out again
+        let again = c.check_and_pass(&mut model.sys.atoms);
+        assert!(again.iter().all(|(_, to)| to.is_none()), "{again:?}");
+        assert_eq!(c.passed, 0);
+        // the model goes on calmly: 2 ps at 0 K with the new core in the atoms
+        let mut contact = nanoindent_md::contact::ForceContact::new(model.sys.atoms.len());
+        for _ in 0..1000 {
+            crate::indent::step(&mut model, &mut contact).unwrap();
+        }
+        let t = nanoindent_md::integrate::temperature(&model.sys.atoms);
+        let ke = model.coupling.as_ref().unwrap().solver.points.kinetic_energy();
+        // (bound: what a passing the other way leaves in the same model, 12 K and 5.9 eV, rounded
+        // up; measured 6.6 K and 3.8 eV)
+        assert!(t < 15.0 && ke < 8.0, "after 2 ps: {t} K, continuum kinetic energy {ke} eV");
+        // a dislocation on the 0° plane is not handed over: it stays held where it is
+        let c = model.coupling.as_mut().unwrap();
+        let flat = c.dd.as_mut().unwrap().set.add(x_flat, 0, 1.0, 1.0, c.time_ps);
+        c.returning.push((flat, c.time_ps - 1.0));
+        assert!(c.return_held(&mut model.sys.atoms).is_empty());
+        let kept = c.dd.as_ref().unwrap().set.list.iter().find(|d| d.id == flat).copied().unwrap();
+        assert_eq!((kept.state, kept.x), (nanoindent_dd::State::Dd, x_flat), "the 0° one stays held");
     }
 }

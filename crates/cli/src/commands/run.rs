@@ -376,6 +376,12 @@ pub fn run(a: RunArgs) -> Result<()> {
     let with_dd = fresh.coupling.as_ref().is_some_and(|c| c.dd.is_some());
     if with_dd {
         names.push("dislocations.csv");
+        thermo_columns.extend([
+            "dislocations_in_continuum",
+            "dislocations_passed",
+            "dislocations_returned",
+            "dislocations_exited",
+        ]);
     }
     let load_columns = ["step", "time_ps", "depth_A", "load_nN", "load_N_per_m", "load_x_nN", "load_mean_nN"];
     let (dir, mut model, mut log, mut load_csv, mut thermo, mut coupled_dd_csv, mut dumps, start);
@@ -511,6 +517,21 @@ pub fn run(a: RunArgs) -> Result<()> {
             && c.detection_every > 0
             && s % c.detection_every == 0
         {
+            for r in c.return_held(&mut model.sys.atoms) {
+                let found = match r.found {
+                    Some(f) => format!(
+                        "the band finds it at ({:.1}, {:.1}) Å, slip system {}°",
+                        f.centroid.x,
+                        f.centroid.y,
+                        60 * f.slip
+                    ),
+                    None => "the band does not find it".to_string(),
+                };
+                log.line(&format!(
+                    "t = {time:.3} ps: discrete dislocation {} returned into the atoms, from ({:.1}, {:.1}) to ({:.1}, {:.1}) Å; {found}",
+                    r.id, r.from.x, r.from.y, r.to.x, r.to.y
+                ))?;
+            }
             for (f, to) in c.check_and_pass(&mut model.sys.atoms) {
                 let whereto = match to {
                     Some(x) => format!("passed into the continuum at ({:.1}, {:.1}) Å", x.x, x.y),
@@ -544,6 +565,15 @@ pub fn run(a: RunArgs) -> Result<()> {
             if let Some(c) = &model.coupling {
                 let (core, band) = c.zone_temperatures(&model.sys.atoms);
                 thermo_row.extend([core, band, c.solver.points.kinetic_energy(), c.detected as f64]);
+                if let Some(dd) = &c.dd {
+                    let count = |st| dd.set.list.iter().filter(|d| d.state == st).count() as f64;
+                    thermo_row.extend([
+                        count(nanoindent_dd::State::Dd),
+                        c.passed as f64,
+                        c.returned as f64,
+                        count(nanoindent_dd::State::Exited),
+                    ]);
+                }
             }
             thermo.row(&thermo_row)?;
             if let (Some(csv), Some(dd)) =
