@@ -20,7 +20,9 @@ fn tmp(tag: &str) -> PathBuf {
 }
 
 /// A small pure-MD indentation at 300 K (Langevin thermostat, so the random streams must resume too).
-const WARM_MD: [&str; 6] = [
+const WARM_MD: [&str; 8] = [
+    "method=\"md\"",
+    "workpiece.sides=\"periodic\"",
     "workpiece.width_nm=16",
     "workpiece.height_nm=8",
     "indenter.radius_nm=2",
@@ -99,7 +101,7 @@ fn a_three_scale_run_resumed_from_its_last_checkpoint_repeats_its_end_exactly() 
     // a finished run resumed from its last periodic checkpoint (as after a crash) cuts its files
     // back to that point and writes the rest again: the same bytes, passed dislocations included
     let out = tmp("three");
-    let cfg = root().join("scenarios/three_scale_indent.toml");
+    let cfg = root().join("scenarios/default.toml");
     let o = run(
         Some(&cfg),
         &out,
@@ -127,6 +129,8 @@ fn a_three_scale_run_resumed_from_its_last_checkpoint_repeats_its_end_exactly() 
 fn a_checkpoint_of_another_configuration_is_refused() {
     let out = tmp("other");
     let sets = [
+        "method=\"md\"",
+        "workpiece.sides=\"periodic\"",
         "workpiece.width_nm=8",
         "workpiece.height_nm=4",
         "indenter.radius_nm=1",

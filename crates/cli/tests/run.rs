@@ -20,7 +20,8 @@ fn tmp(tag: &str) -> PathBuf {
 /// Runs the default scenario into `out` with the overrides `sets`; panics if it fails.
 fn run_default(out: &Path, sets: &[&str]) {
     let mut cmd = bin();
-    cmd.arg("run").arg("--out").arg(out);
+    // (the pure-MD paths: the default scenario is the three-scale model)
+    cmd.arg("run").arg("--out").arg(out).args(["--set", "method=\"md\"", "--set", "workpiece.sides=\"periodic\""]);
     for s in sets {
         cmd.args(["--set", s]);
     }

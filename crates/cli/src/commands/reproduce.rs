@@ -14,7 +14,7 @@ use std::time::Instant;
 /// Arguments of `reproduce`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Reduced sizes and depths (the whole set in about a quarter of an hour on 2 cores).
+    /// Reduced sizes and depths (the whole set in about 7 minutes on 2 cores).
     #[arg(long)]
     pub quick: bool,
     /// Only these studies (comma-separated, e.g. fig07,fig10).
