@@ -3,6 +3,7 @@
 Usage: python3 make_validation_figures.py LAMMPS_TXT OURS_K10 FORCE K100 K1000
        python3 make_validation_figures.py --gimp MD_QS GIMP_LEVELS GIMP_UNIFORM GIMP_CAUCHY_BORN
        python3 make_validation_figures.py --coupled MD COUPLED
+       python3 make_validation_figures.py --three-scale MD THREE_SCALE
 (the first from `nanoindent run tests/data/lammps/indent/nanoindent.toml` with the contact
 settings named in validation.md; the second from the runs of scenarios/check_gimp_vs_md.toml).
 """
@@ -73,6 +74,18 @@ def coupled_figure(md, coupled):
     )
 
 
+def three_scale_figure(md, three):
+    """The three-scale default scenario against pure MD of the whole workpiece."""
+    load_figure(
+        [
+            (md, "pure MD, whole workpiece", "k-"),
+            (three, "three scales: MD + GIMP + discrete dislocations", "C3--"),
+        ],
+        "40 nm × 25 nm, free sides, MD region 13.3 nm × 10 nm, R = 3.6 nm, 72 m/s",
+        "img/three_scale_vs_md.png",
+    )
+
+
 def contact_figures(lmp, k10, force, k100, k1000):
     fig, ax = plt.subplots(figsize=(7, 4.5))
     d, l = lammps(lmp)
@@ -106,5 +119,7 @@ if sys.argv[1] == "--gimp":
     gimp_figure(*sys.argv[2:6])
 elif sys.argv[1] == "--coupled":
     coupled_figure(*sys.argv[2:4])
+elif sys.argv[1] == "--three-scale":
+    three_scale_figure(*sys.argv[2:4])
 else:
     contact_figures(*sys.argv[1:6])
