@@ -708,12 +708,24 @@ impl Coupling {
     /// slip, within three spacings of it along its plane) is that dislocation gliding on through
     /// the strip, not a new one.
     fn find_in_band(&mut self, x: &[Vec2]) -> Vec<Detection> {
+        let (zones, offset, h) = (self.zones, self.offset, self.solver.grid.finest_h());
         let Some(band) = self.detection.as_mut() else { return Vec::new() };
         let (r0, d) = (band.r0_a, band.plane_spacing());
+        let found = band.detect(x);
+        // each one's core, before the slips are accepted (the triangle that reports a
+        // dislocation lies a few Å behind its core)
+        let cores: Vec<Vec2> = found
+            .iter()
+            .map(|f| {
+                let (s, c) = (nanoindent_coupling::detection::slip_direction(f.slip), f.centroid + offset);
+                let outward = if zones.depth(c + s * h) < zones.depth(c) { s } else { -s };
+                band.core_position(x, f, outward)
+            })
+            .collect();
         let mut new = Vec::new();
-        for mut f in band.detect(x) {
+        for (mut f, core) in found.into_iter().zip(cores) {
             band.accept(&f);
-            f.centroid += self.offset;
+            f.centroid = core + offset;
             let m = nanoindent_coupling::detection::slip_direction(f.slip).perp();
             let known = self.tracks.iter_mut().find(|(slip, sense, at)| {
                 let r = f.centroid - *at;
@@ -977,6 +989,68 @@ mod passing_tests {
         // and the atoms no longer hold it: the band finds nothing more
         assert!(c.check_and_pass(&mut model.sys.atoms).is_empty());
         assert_eq!(c.passed, 1);
+    }
+
+    #[test]
+    fn after_passing_the_old_site_is_crystal_again() {
+        let text = "method = \"coupled\"\n[workpiece]\nwidth_nm = 40.0\nheight_nm = 25.0\nsides = \"free\"\n[md]\nregion_width_nm = 13.3\nregion_height_nm = 10.0\n[gimp]\nlevels = 3\n[dislocations]\n[run]\nduration_ps = 1.0\n";
+        let cfg = Config::parse("test", text, &[]).unwrap();
+        let (mut model, _) = build(&cfg).unwrap();
+        model.prepare(&cfg).unwrap();
+        let r0 = model.lattice.r0_a;
+        let c = model.coupling.as_mut().unwrap();
+        let offset = c.offset;
+        // an edge dislocation on the 60° system gliding down-left out of the MD region, caught
+        // soon after it enters the band's left strip from inside (the band first reports it with
+        // its core about 8 Å along the plane past the strip's inner edge, 4 Å in x): its core on
+        // the mid-line between two rows of atoms
+        let (s, m, e) = (slip_direction(1), slip_direction(1).perp(), -slip_direction(1));
+        let d = 0.75f64.sqrt() * r0;
+        let ring = c.zones.outer_a + c.zones.incommunicado_a + c.zones.inner_a;
+        let x_core = c.zones.lo.x + ring + 3.5 * r0 - 4.0;
+        let y_mid = 0.5 * (c.zones.lo.y + c.zones.hi.y);
+        let a = &model.sys.atoms;
+        let row = (0..a.len())
+            .map(|k| a.x[k] + offset)
+            .min_by(|p, q| {
+                (*p - Vec2::new(x_core, y_mid)).length().total_cmp(&(*q - Vec2::new(x_core, y_mid)).length())
+            })
+            .unwrap()
+            .dot(m);
+        let mid = row + 0.5 * d;
+        let core = m * mid + s * ((x_core - m.x * mid) / s.x);
+        let medium = c.dd.as_ref().unwrap().set.medium;
+        let b_e = r0 * s.dot(e);
+        let energies = |sys: &mut nanoindent_md::MdSystem| {
+            sys.options.per_atom_energy = true;
+            sys.compute_forces();
+            sys.atoms.energy.clone()
+        };
+        let crystal = energies(&mut model.sys);
+        for k in 0..model.sys.atoms.len() {
+            let p = model.sys.atoms.x[k] + offset;
+            model.sys.atoms.x[k] += medium.displacement(core, e, b_e, p);
+        }
+        let with_core = energies(&mut model.sys);
+        let c = model.coupling.as_mut().unwrap();
+        let events = c.check_and_pass(&mut model.sys.atoms);
+        assert_eq!(events.len(), 1, "{events:?}");
+        assert!(events[0].1.is_some(), "passed");
+        let after = energies(&mut model.sys);
+        let near: Vec<usize> = (0..model.sys.atoms.len())
+            .filter(|&k| ((model.sys.atoms.x[k] + offset) - core).length() < 3.0 * r0)
+            .collect();
+        let rise = |en: &[f64]| near.iter().map(|&k| (en[k] - crystal[k]).abs()).fold(0.0, f64::max);
+        // the band places the core within 0.5 Å of where it is (the triangle that reports it
+        // lies 3.6 Å behind: passing from there left 1.7 eV, a dipole of the core and its
+        // removal), and the atoms around it are crystal again (0.03 eV; the core raised them by
+        // 0.69 eV)
+        let f = events[0].0;
+        assert!((core - f.centroid).length() < 0.5, "core placed {} Å off", (core - f.centroid).length());
+        assert!(near.len() >= 6 && rise(&with_core) > 0.5, "{}", rise(&with_core));
+        assert!(rise(&after) < 0.1, "after passing the old site is {} eV above the crystal", rise(&after));
+        // and no dislocation is found there any more
+        assert!(c.check_and_pass(&mut model.sys.atoms).is_empty());
     }
 
     #[test]

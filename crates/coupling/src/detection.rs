@@ -238,6 +238,62 @@ impl DetectionBand {
             .collect()
     }
 
+    /// The fraction of the slip of system `k` with `sense` (relative to the triangle's edge, as
+    /// its normals are) that triangle `t` carries at positions `x`: the projection of its
+    /// deformation gradient less the identity onto the slip's (0: crystal, 1: a slip of r0).
+    fn slip_fraction(&self, t: &Triangle, x: &[Vec2], k: usize, sense: f64) -> f64 {
+        let d = self.plane_spacing();
+        let m = t.normals[k];
+        let delta = slip_direction(k) * (sense * self.r0_a);
+        let g = Mat2::from_cols(delta * (m.x / d), delta * (m.y / d));
+        let f = self.deformation(t, x) - Mat2::IDENTITY;
+        let dot = |a: Mat2, b: Mat2| a.x_axis.dot(b.x_axis) + a.y_axis.dot(b.y_axis);
+        dot(f, g) / dot(g, g)
+    }
+
+    /// Where the core of the dislocation that `found` reports lies at positions `x` (Å, the frame
+    /// of `x`; call it before the slip is accepted), for one moving along `outward`: on the
+    /// mid-line between the two rows of atoms of the found triangle, where the slip fraction of
+    /// that plane's triangles falls through one half going along `outward` (linear between the
+    /// two triangles around it). When no triangle ahead is below one half the core has left the
+    /// band, and the last slipped triangle is taken.
+    pub fn core_position(&self, x: &[Vec2], found: &Detection, outward: Vec2) -> Vec2 {
+        let k = found.slip;
+        let s = slip_direction(k);
+        let e = if s.dot(outward) >= 0.0 { s } else { -s };
+        let m = s.perp();
+        let (d, r0) = (self.plane_spacing(), self.r0_a);
+        let mid_line = |t: &Triangle| {
+            let h = t.atoms.map(|a| x[a].dot(m));
+            0.5 * (h.iter().fold(f64::MIN, |a, &b| a.max(b)) + h.iter().fold(f64::MAX, |a, &b| a.min(b)))
+        };
+        let plane = mid_line(&self.triangles[found.triangle]);
+        // (coordinate along e, slip fraction) of that plane's triangles near the found one
+        let mut on: Vec<(f64, f64)> = self
+            .triangles
+            .iter()
+            .filter_map(|t| {
+                let c = (x[t.atoms[0]] + x[t.atoms[1]] + x[t.atoms[2]]) / 3.0;
+                if (c - found.centroid).length() > 6.0 * r0 || (mid_line(t) - plane).abs() > 0.25 * d {
+                    return None;
+                }
+                Some((c.dot(e), self.slip_fraction(t, x, k, found.sense * t.side(k))))
+            })
+            .collect();
+        on.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let along = match on.iter().rposition(|q| q.1 >= 0.5) {
+            Some(i) => match on.get(i + 1) {
+                Some(&(a2, phi2)) if phi2 < 0.5 => {
+                    let (a, phi) = on[i];
+                    a + (a2 - a) * (phi - 0.5) / (phi - phi2).max(1e-12)
+                }
+                _ => on[i].0,
+            },
+            None => found.centroid.dot(e),
+        };
+        m * plane + e * along
+    }
+
     /// Records that the slip of `found` has been passed on: the triangle keeps it as plastic
     /// deformation, so that it is not detected again.
     pub fn accept(&mut self, found: &Detection) {
