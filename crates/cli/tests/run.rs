@@ -367,3 +367,37 @@ fn reproduce_writes_a_report_with_plots_and_the_papers_claims() {
     assert!(t.elapsed().as_secs() < 5);
     std::fs::remove_dir_all(&out).ok();
 }
+
+#[test]
+fn a_three_scale_run_gives_the_same_numbers_with_one_two_and_three_threads() {
+    // the default scenario (coupled MD-GIMP with discrete dislocations) to past its first
+    // passing: every output file equal byte for byte, whatever the thread count
+    let mut outs = Vec::new();
+    for threads in ["1", "2", "3"] {
+        let out = tmp(&format!("threads{threads}"));
+        let o = bin()
+            .args(["--threads", threads, "run", "--out"])
+            .arg(&out)
+            .args([
+                "--set",
+                "indenter.stages=[{velocity_m_per_s=72.0, to_depth_nm=1.1}]",
+                "--set",
+                "output.dump_every_ps=0",
+            ])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        outs.push(out);
+    }
+    let log = std::fs::read_to_string(outs[0].join("log.txt")).unwrap();
+    assert!(log.contains("passed into the continuum"), "no passing: {log}");
+    for f in ["load_depth.csv", "thermo.csv", "dislocations.csv", "atoms.lammpstrj"] {
+        let first = std::fs::read(outs[0].join(f)).unwrap();
+        for o in &outs[1..] {
+            assert!(std::fs::read(o.join(f)).unwrap() == first, "{f} differs with another thread count");
+        }
+    }
+    for o in outs {
+        std::fs::remove_dir_all(o).ok();
+    }
+}
