@@ -1051,6 +1051,35 @@ mod passing_tests {
         assert!(rise(&after) < 0.1, "after passing the old site is {} eV above the crystal", rise(&after));
         // and no dislocation is found there any more
         assert!(c.check_and_pass(&mut model.sys.atoms).is_empty());
+        // in the continuum it glides on by the drag law: every continuum step moves it along its
+        // plane by v(f) Δt, v = f/B (capped), f its glide force at the step's start
+        let id = c.dd.as_ref().unwrap().set.list[0].id;
+        let (dt_c, mobility) = (c.dt_ps, c.dd.as_ref().unwrap().mobility);
+        let at = |m: &MdModel| {
+            *m.coupling.as_ref().unwrap().dd.as_ref().unwrap().set.list.iter().find(|d| d.id == id).unwrap()
+        };
+        let mut contact = nanoindent_md::contact::ForceContact::new(model.sys.atoms.len());
+        let (mut last, mut checked, mut speeds) = (at(&model), 0, Vec::new());
+        for _ in 0..300 {
+            crate::indent::step(&mut model, &mut contact).unwrap();
+            let now = at(&model);
+            if now.x != last.x && now.state == nanoindent_dd::State::Dd {
+                let moved = (now.x - last.x).dot(s);
+                let expected = mobility.velocity(now.glide_force) * dt_c;
+                assert!(
+                    (moved - expected).abs() < 1e-9 * expected.abs() + 1e-12,
+                    "moved {moved} Å, drag law {expected} Å"
+                );
+                assert!((now.x - last.x).perp_dot(s).abs() < 1e-9, "off its plane");
+                speeds.push(moved / dt_c);
+                checked += 1;
+            }
+            last = now;
+        }
+        assert!(checked >= 30, "{checked} continuum steps of glide");
+        // away from the MD region (along e = −s), speeding up as the continuum takes up the
+        // passing (0.011 Å/ps after 0.6 ps with no load on the model)
+        assert!(speeds.iter().all(|v| *v < 0.0) && speeds[speeds.len() - 1] < speeds[0], "{speeds:?}");
     }
 
     #[test]
