@@ -49,8 +49,22 @@ pub fn config_hash(cfg: &crate::config::Config) -> u64 {
     checkpoint::config_hash(&cfg.to_toml())
 }
 
+/// Writes the checkpoint `state` of a run at `step` into its folder `dir`.
+pub fn save<T: serde::Serialize>(dir: &Path, cfg_hash: u64, step: u64, state: &T) -> Result<()> {
+    Ok(checkpoint::write(&dir.join(FILE), &header(cfg_hash, step), state)?)
+}
+
+/// The line log.txt gets when a run resumes from the checkpoint of `header`, `time_ps` into it.
+pub fn resumed_line(header: &Header, time_ps: f64) -> String {
+    format!(
+        "resumed from the checkpoint at step {} ({time_ps:.3} ps) by nanoindent {}",
+        header.step,
+        env!("CARGO_PKG_VERSION")
+    )
+}
+
 /// The header of a checkpoint written now.
-pub fn header(cfg_hash: u64, step: u64) -> Header {
+fn header(cfg_hash: u64, step: u64) -> Header {
     Header {
         format_version: checkpoint::FORMAT_VERSION,
         program_version: env!("CARGO_PKG_VERSION").to_string(),

@@ -566,8 +566,19 @@ impl Coupling {
         let b_e = sign * dd.set.burgers_a * s.dot(e);
         let medium = dd.set.medium;
         let from = f.centroid;
-        let jump = |p: Vec2| medium.displacement(to, e, b_e, p) - medium.displacement(from, e, b_e, p);
-        // (the driven atoms are the fixed ones: they follow ũ through the continuum step)
+        self.take_up_jump(atoms, |p| medium.displacement(to, e, b_e, p) - medium.displacement(from, e, b_e, p));
+        let dd = self.dd.as_mut()?;
+        let id = dd.set.add(to, slip, sign, cut, self.time_ps);
+        self.ramping.push((id, self.time_ps));
+        self.passed += 1;
+        Some(to)
+    }
+
+    /// Gives every mobile atom the displacement `jump` (a function of the workpiece-frame
+    /// position, Å) that moving a dislocation core makes, and queues it at the inner-zone nodes
+    /// for the continuum to take up gradually (`pending`). The driven atoms are the fixed ones:
+    /// they follow ũ through the continuum step.
+    fn take_up_jump(&mut self, atoms: &mut Atoms, jump: impl Fn(Vec2) -> Vec2) {
         for k in 0..atoms.len() {
             if !atoms.fixed[k] {
                 let u = jump(atoms.x[k] + self.offset);
@@ -586,10 +597,6 @@ impl Coupling {
         for (&n, p) in self.inner_nodes.iter().zip(self.pending.iter_mut()) {
             *p += jump(self.solver.grid.node_position(n));
         }
-        let id = dd.set.add(to, slip, sign, cut, self.time_ps);
-        self.ramping.push((id, self.time_ps));
-        self.passed += 1;
-        Some(to)
     }
 
     /// Hands the discrete dislocations held at the MD region's border while driven into it back
@@ -645,32 +652,13 @@ impl Coupling {
             if !ok {
                 continue;
             }
-            // Δu = u(x − x_new) − u(x − x_old) with the dislocation's own cut: the plane between
-            // the two cores slips if the cut trails behind it (it came from the continuum) and
-            // slips back if the cut runs ahead of it (it left the atoms earlier and now
-            // returns the way it came)
+            // Δu = u(x − x_new) − u(x − x_old): the plane between the two cores slips (the
+            // difference does not depend on the cut convention, both cores being on one line)
             let from = d.x;
-            let at_to = nanoindent_dd::Dislocation { x: to, ..d };
-            let set = &dd.set;
-            let jump = |p: Vec2| set.displacement_of(&at_to, p) - set.displacement_of(&d, p);
-            for a in 0..atoms.len() {
-                if !atoms.fixed[a] {
-                    let u = jump(atoms.x[a] + self.offset);
-                    atoms.x[a] += u;
-                    for snapshot in self.history.iter_mut() {
-                        if let Some(hst) = snapshot.get_mut(a) {
-                            *hst += u;
-                        }
-                    }
-                }
-            }
-            if self.pending.len() != self.inner_nodes.len() {
-                self.pending = vec![Vec2::ZERO; self.inner_nodes.len()];
-            }
-            for (&n, p) in self.inner_nodes.iter().zip(self.pending.iter_mut()) {
-                *p += jump(self.solver.grid.node_position(n));
-            }
+            let (medium, b_e) = (dd.set.medium, d.sign * dd.set.burgers_a * s.dot(e));
+            self.take_up_jump(atoms, |p| medium.displacement(to, e, b_e, p) - medium.displacement(from, e, b_e, p));
             self.leaving.push((d, self.time_ps));
+            let dd = self.dd.as_mut().expect("discrete dislocations");
             let m = &mut dd.set.list[k];
             m.state = nanoindent_dd::State::Md;
             m.x = to;

@@ -191,6 +191,16 @@ fn list(results: &[RunResult], f: impl Fn(&RunResult) -> String) -> String {
     results.iter().map(|r| format!("{}: {}", r.label, f(r))).collect::<Vec<_>>().join("; ")
 }
 
+/// "label: value unit; …" of one value per run.
+fn list_values(results: &[RunResult], values: &[Option<f64>], unit: &str) -> String {
+    results
+        .iter()
+        .zip(values)
+        .map(|(r, v)| format!("{}: {}", r.label, fmt_opt(*v, unit)))
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
 fn monotone(v: &[Option<f64>], increasing: bool) -> Option<bool> {
     let v: Option<Vec<f64>> = v.iter().copied().collect();
     let v = v?;
@@ -327,14 +337,7 @@ fn fig08_claims(r: &[RunResult]) -> Vec<Claim> {
     let slopes: Vec<Option<f64>> = r.iter().map(|x| x.radius_a.and_then(|a| elastic_constant(x, a))).collect();
     vec![claim(
         "the elastic slope increases with the indenter radius (fixed workpiece)",
-        format!(
-            "C of P = C(h − h²/2R) — {}",
-            r.iter()
-                .zip(&slopes)
-                .map(|(x, s)| format!("{}: {}", x.label, fmt_opt(*s, "nN/Å")))
-                .collect::<Vec<_>>()
-                .join("; ")
-        ),
+        format!("C of P = C(h − h²/2R) — {}", list_values(r, &slopes, "nN/Å")),
         monotone(&slopes, true),
     )]
 }
@@ -352,11 +355,7 @@ fn fig09_claims(r: &[RunResult]) -> Vec<Claim> {
         "with the workpiece scaled with the radius, the elastic slopes are the same",
         format!(
             "C of P = C(h − h²/2R) — {}; spread {}",
-            r.iter()
-                .zip(&slopes)
-                .map(|(x, s)| format!("{}: {}", x.label, fmt_opt(*s, "nN/Å")))
-                .collect::<Vec<_>>()
-                .join("; "),
+            list_values(r, &slopes, "nN/Å"),
             spread.map_or("n/a".into(), |v| format!("{:.1} %", 100.0 * v))
         ),
         spread.map(|v| v < 0.15),
@@ -421,14 +420,7 @@ fn fig13_claims(r: &[RunResult]) -> Vec<Claim> {
         .collect();
     vec![claim(
         "the temperature rises fastest at 360 m/s",
-        format!(
-            "mean rate of rise during indentation — {}",
-            r.iter()
-                .zip(&rise)
-                .map(|(x, v)| format!("{}: {}", x.label, fmt_opt(*v, "K/ps")))
-                .collect::<Vec<_>>()
-                .join("; ")
-        ),
+        format!("mean rate of rise during indentation — {}", list_values(r, &rise, "K/ps")),
         monotone(&rise, true),
     )]
 }

@@ -335,12 +335,10 @@ fn every_run_of_reproduce_passes_check_in_both_modes() {
 #[test]
 fn reproduce_writes_a_report_with_plots_and_the_papers_claims() {
     let out = tmp("report");
-    let o = bin()
-        .current_dir(root())
-        .args(["reproduce", "--quick", "--only", "fig13", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
+    let reproduce = || {
+        bin().current_dir(root()).args(["reproduce", "--quick", "--only", "fig13", "--out"]).arg(&out).output().unwrap()
+    };
+    let o = reproduce();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(md.contains("| the paper | our runs | agrees |"), "{md}");
@@ -356,12 +354,7 @@ fn reproduce_writes_a_report_with_plots_and_the_papers_claims() {
     }
     // a second call keeps the finished runs and only writes the report again
     let t = std::time::Instant::now();
-    let o = bin()
-        .current_dir(root())
-        .args(["reproduce", "--quick", "--only", "fig13", "--out"])
-        .arg(&out)
-        .output()
-        .unwrap();
+    let o = reproduce();
     assert!(o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("(3 already done)"));
     assert!(t.elapsed().as_secs() < 5);

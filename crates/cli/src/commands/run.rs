@@ -119,6 +119,16 @@ fn output_dir(explicit: Option<&Path>, from_config: &str) -> Result<PathBuf> {
     bail!("no free output folder next to {from_config}")
 }
 
+/// A new run folder (see [`output_dir`]) with the resolved configuration in it, and its log
+/// (echoed on stderr when `echo`).
+fn new_run_folder(explicit: Option<&Path>, cfg: &Config, echo: bool) -> Result<(PathBuf, Log)> {
+    let dir = output_dir(explicit, &cfg.output.dir)?;
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    nanoindent_io::write_atomic(&dir.join("config.toml"), cfg.to_toml().as_bytes())?;
+    let log = Log { file: std::fs::File::create(dir.join("log.txt"))?, echo };
+    Ok((dir, log))
+}
+
 /// A line in log.txt (and on stderr when not drawing a progress bar).
 struct Log {
     file: std::fs::File,
@@ -413,18 +423,10 @@ pub fn run(a: RunArgs) -> Result<()> {
             c.solver.hyperelastic = f.solver.hyperelastic.clone();
         }
         start = model.sys.step;
-        log.line(&format!(
-            "resumed from the checkpoint at step {} ({:.3} ps) by nanoindent {}",
-            header.step,
-            start as f64 * model.sys.dt_ps,
-            env!("CARGO_PKG_VERSION")
-        ))?;
+        log.line(&crate::checkpointing::resumed_line(&header, start as f64 * model.sys.dt_ps))?;
     } else {
         model = fresh;
-        dir = output_dir(a.out.as_deref(), &cfg.output.dir)?;
-        std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
-        nanoindent_io::write_atomic(&dir.join("config.toml"), cfg.to_toml().as_bytes())?;
-        log = Log { file: std::fs::File::create(dir.join("log.txt"))?, echo: !tty };
+        (dir, log) = new_run_folder(a.out.as_deref(), &cfg, !tty)?;
         log.line(&format!(
             "nanoindent {}: {} atoms ({} fixed), {} steps of {} fs, output in {}",
             env!("CARGO_PKG_VERSION"),
@@ -496,11 +498,7 @@ pub fn run(a: RunArgs) -> Result<()> {
             }
             let files = crate::checkpointing::file_lengths(&dir, &names)?;
             let st = MdRunState { model, force_contact, total_steps, curve, mean, stage, point_frames, files };
-            let saved = nanoindent_io::checkpoint::write(
-                &dir.join(crate::checkpointing::FILE),
-                &crate::checkpointing::header(cfg_hash, s),
-                &st,
-            );
+            let saved = crate::checkpointing::save(&dir, cfg_hash, s, &st);
             MdRunState { model, force_contact, curve, mean, stage, point_frames, .. } = st;
             saved?;
             if stop {
@@ -724,18 +722,10 @@ fn run_continuum(cfg: Config, out: Option<&Path>, resume: Option<&Path>) -> Resu
         };
         ContinuumRunState { model, step: start, residual_depth, mean, curve, frames, dd_frames, .. } = st;
         model.solver.hyperelastic = fresh.solver.hyperelastic.clone();
-        log.line(&format!(
-            "resumed from the checkpoint at step {} ({:.3} ps) by nanoindent {}",
-            header.step,
-            start as f64 * model.dt_ps,
-            env!("CARGO_PKG_VERSION")
-        ))?;
+        log.line(&crate::checkpointing::resumed_line(&header, start as f64 * model.dt_ps))?;
     } else {
         model = fresh;
-        dir = output_dir(out, &cfg.output.dir)?;
-        std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
-        nanoindent_io::write_atomic(&dir.join("config.toml"), cfg.to_toml().as_bytes())?;
-        log = Log { file: std::fs::File::create(dir.join("log.txt"))?, echo: !tty };
+        (dir, log) = new_run_folder(out, &cfg, !tty)?;
         log.line(&format!(
             "nanoindent {} (continuum): {} material points, {} nodes, cell {:.3} Å, {steps} steps of {:.1} fs, output in {}",
             env!("CARGO_PKG_VERSION"),
@@ -813,11 +803,7 @@ fn run_continuum(cfg: Config, out: Option<&Path>, resume: Option<&Path>) -> Resu
             }
             let files = crate::checkpointing::file_lengths(&dir, &names)?;
             let st = ContinuumRunState { model, step: s - 1, residual_depth, mean, curve, frames, dd_frames, files };
-            let saved = nanoindent_io::checkpoint::write(
-                &dir.join(crate::checkpointing::FILE),
-                &crate::checkpointing::header(cfg_hash, s - 1),
-                &st,
-            );
+            let saved = crate::checkpointing::save(&dir, cfg_hash, s - 1, &st);
             ContinuumRunState { model, residual_depth, mean, curve, frames, dd_frames, .. } = st;
             saved?;
             if stop {
