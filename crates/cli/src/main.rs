@@ -7,6 +7,7 @@ mod continuum;
 mod coupled;
 mod indent;
 mod model;
+mod processes;
 mod studies;
 
 use clap::{Parser, Subcommand};
@@ -16,7 +17,8 @@ use std::process::ExitCode;
 #[derive(Parser, Debug)]
 #[command(name = "nanoindent", version, about = "Concurrent multiscale (MD + DD + GIMP) simulation of nanoindentation")]
 struct Cli {
-    /// Worker threads (default: all cores). Results do not depend on it.
+    /// Worker threads per process (default: all cores, shared among the MPI processes on this
+    /// machine). Results do not depend on it.
     #[arg(long, global = true)]
     threads: Option<usize>,
     #[command(subcommand)]
@@ -50,7 +52,15 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
         Some(t) => t,
-        None => std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
+        None => processes::default_threads(),
+    };
+    // under mpirun: join the other processes (MPI ends when the guard drops, after the command)
+    let _mpi = match processes::start() {
+        Ok(g) => g,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            return ExitCode::FAILURE;
+        }
     };
     // The whole command runs inside the pool, so that parallel loops start on a worker thread
     // (no hand-over from the main thread at every loop).
@@ -78,6 +88,7 @@ fn main() -> ExitCode {
         }
         Err(e) => {
             eprintln!("error: {e:#}");
+            processes::abort_others(1);
             ExitCode::FAILURE
         }
     }

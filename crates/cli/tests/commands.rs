@@ -1,5 +1,5 @@
-//! The command-line contracts: `lattice`, `forces`, `potential`, `bench md`, and output to a
-//! reader that goes away.
+//! The command-line contracts: `lattice`, `forces`, `potential`, `bench md`, output to a reader
+//! that goes away, and a launch as several MPI processes of a build without MPI.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -143,4 +143,24 @@ fn the_written_builtin_potential_reads_back_identically() {
     // and it is the file the LAMMPS references were made with
     assert_eq!(std::fs::read(&f).unwrap(), std::fs::read(data("lammps/Cu_zjw04_builtin.eam.alloy")).unwrap());
     std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+#[cfg(not(feature = "mpi"))]
+fn a_build_without_mpi_refuses_to_be_one_of_several_mpi_processes() {
+    // as mpirun would start it (each process would otherwise run the whole scenario alone)
+    let default = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/default.toml");
+    let o = bin()
+        .arg("check")
+        .arg(&default)
+        .env("OMPI_COMM_WORLD_SIZE", "2")
+        .env("OMPI_COMM_WORLD_LOCAL_SIZE", "2")
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("this build has no MPI") && err.contains("--features mpi"), "{err}");
+    // one process of one is a serial run
+    let o = bin().arg("check").arg(&default).env("OMPI_COMM_WORLD_SIZE", "1").output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }

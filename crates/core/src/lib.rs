@@ -2,9 +2,11 @@
 //!
 //! Units (LAMMPS "metal": Å, eV, ps, amu, K), small 2D vector and tensor types, the 2D triangular
 //! lattice of the Cu (111) plane with its three slip systems, and counter-based random streams that
-//! make runs reproducible for any thread or process count.
+//! make runs reproducible for any thread or process count, and the `Comm` trait through which the
+//! processes of one run exchange data.
 
 pub mod analysis;
+pub mod comm;
 pub mod geometry;
 pub mod indenter;
 pub mod lattice;

@@ -7,11 +7,14 @@
 //! table look-ups. Both passes are branch-free: list pairs beyond the cutoff get zero terms.
 
 use crate::atoms::Atoms;
+use crate::decompose::{Exchange, ExchangeBuffers, StripeShare};
 use crate::eam::Eam;
 use crate::neighbor::NeighborList;
 use crate::parallel::{SharedMut, deterministic_sum};
+use nanoindent_core::comm::Comm;
 use nanoindent_core::{Sym2, Vec2};
 use rayon::prelude::*;
+use std::sync::Arc;
 
 /// What a force evaluation fills in besides forces and the total energy.
 #[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
@@ -51,6 +54,13 @@ pub struct EamForces {
     stripe_pair_energy: Vec<f64>,
     /// Wall time spent so far in the density, embedding and force passes, s.
     pub pass_seconds: [f64; 3],
+    /// The processes that share the pair work (none or one: this process computes it all).
+    #[serde(skip)]
+    pub comm: Option<Arc<dyn Comm>>,
+    #[serde(skip)]
+    share: Option<StripeShare>,
+    #[serde(skip)]
+    buffers: ExchangeBuffers,
 }
 
 /// Most list entries of one atom handled as one unit (more are split into several units).
@@ -113,6 +123,9 @@ impl EamForces {
             pairs: Vec::new(),
             stripe_pair_energy: Vec::new(),
             pass_seconds: [0.0; 3],
+            comm: None,
+            share: None,
+            buffers: ExchangeBuffers::default(),
         }
     }
 
@@ -131,6 +144,15 @@ impl EamForces {
         let want_energy = opts.per_atom_energy;
         atoms.energy.clear();
         atoms.energy.resize(n, 0.0);
+        // with several processes: this one's stripes (and the one before them) only
+        let comm = self.comm.clone().filter(|c| c.size() > 1);
+        let mut share = self.share.take().unwrap_or_default();
+        if let Some(c) = &comm
+            && (share.builds != nl.builds || share.stripe_bounds.len() != c.size() + 1)
+        {
+            share = StripeShare::new(nl, c.rank(), c.size());
+        }
+        let computes = |s: usize| comm.is_none() || share.computes(s);
         let x = &atoms.x;
         let t0 = std::time::Instant::now();
 
@@ -139,7 +161,7 @@ impl EamForces {
         let pairs = SharedMut::new(&mut self.pairs);
         let e_out = SharedMut::new(&mut atoms.energy);
         let stripe_e = SharedMut::new(&mut self.stripe_pair_energy);
-        nl.for_each_stripe(|s, stripe| {
+        nl.for_each_stripe_where(computes, |s, stripe| {
             // Software pipeline: the distances, roots and reciprocals of the next atom are
             // computed before the spline work of the current one, so that the slow divider
             // overlaps with table look-ups instead of stalling them.
@@ -205,6 +227,30 @@ impl EamForces {
             // SAFETY: slot s belongs to this stripe.
             unsafe { *stripe_e.get(s) = pair_energy };
         });
+        if let Some(c) = &comm {
+            // every atom's density (and pair energy) from the process that owns it
+            let (rho, e) = (&mut self.rho, &mut atoms.energy);
+            let (rho_in, e_in) = (SharedMut::new(rho), SharedMut::new(e));
+            Exchange { comm: c.as_ref(), share: &share, nl }.run(
+                1 + usize::from(want_energy),
+                // SAFETY (both closures): serial, and each atom is packed or unpacked once.
+                |i, out| unsafe {
+                    out[0] = *rho_in.get(i);
+                    if want_energy {
+                        out[1] = *e_in.get(i);
+                    }
+                },
+                |i, v| unsafe {
+                    *rho_in.get(i) = v[0];
+                    if want_energy {
+                        *e_in.get(i) = v[1];
+                    }
+                },
+                None,
+                &mut self.buffers,
+            );
+        }
+        let x = &atoms.x;
         let t1 = std::time::Instant::now();
 
         // 2. embedding energies and derivatives (and forces zeroed for the pair pass)
@@ -232,7 +278,7 @@ impl EamForces {
         let v_out = SharedMut::new(&mut atoms.virial);
         let fp = &self.fp;
         let pairs = &self.pairs;
-        nl.for_each_stripe(|_, stripe| {
+        nl.for_each_stripe_where(computes, |_, stripe| {
             for &i in stripe {
                 let i = i as usize;
                 let xi = x[i];
@@ -266,6 +312,31 @@ impl EamForces {
                 }
             }
         });
+        if let Some(c) = &comm {
+            // every atom's force (and virial) and every stripe's pair energy from their owners
+            let (f_io, v_io) = (SharedMut::new(&mut atoms.f), SharedMut::new(&mut atoms.virial));
+            Exchange { comm: c.as_ref(), share: &share, nl }.run(
+                2 + 3 * usize::from(want_virial),
+                // SAFETY (both closures): serial, and each atom is packed or unpacked once.
+                |i, out| unsafe {
+                    let f = *f_io.get(i);
+                    out[..2].copy_from_slice(&[f.x, f.y]);
+                    if want_virial {
+                        let w = *v_io.get(i);
+                        out[2..].copy_from_slice(&[w.xx, w.yy, w.xy]);
+                    }
+                },
+                |i, v| unsafe {
+                    *f_io.get(i) = Vec2::new(v[0], v[1]);
+                    if want_virial {
+                        *v_io.get(i) = Sym2::new(v[2], v[3], v[4]);
+                    }
+                },
+                Some(&mut self.stripe_pair_energy),
+                &mut self.buffers,
+            );
+        }
+        self.share = Some(share);
         let t3 = std::time::Instant::now();
         self.pass_seconds[0] += (t1 - t0).as_secs_f64();
         self.pass_seconds[1] += (t2 - t1).as_secs_f64();

@@ -65,6 +65,9 @@ pub struct NeighborList {
     stripe_offsets: Vec<u32>,
     stripe_atoms: Vec<u32>,
     phase_stripes: [Vec<u32>; 2],
+    /// Whether the stripes wrap around in y (the last one's pairs reach into the first).
+    #[serde(default)]
+    periodic_y: bool,
     x_at_build: Vec<Vec2>,
     /// Number of builds so far.
     pub builds: u64,
@@ -187,6 +190,7 @@ impl NeighborList {
         }
         // stripes: rows of cells grouped so that each stripe is at least one list radius high
         let periodic_y = bx.periodic[1];
+        self.periodic_y = periodic_y;
         let mut nstripe = ncell[1];
         if periodic_y {
             if nstripe % 2 == 1 {
@@ -329,6 +333,40 @@ impl NeighborList {
                 let s = s as usize;
                 work(s, &self.stripe_atoms[self.stripe_offsets[s] as usize..self.stripe_offsets[s + 1] as usize]);
             });
+        }
+    }
+
+    /// Runs `work` as [`NeighborList::for_each_stripe`] does, on the stripes s with `keep(s)` only
+    /// (in the same order of phases, so that an atom whose contributing stripes are all kept
+    /// receives the same sums, bit for bit).
+    pub fn for_each_stripe_where(&self, keep: impl Fn(usize) -> bool + Sync, work: impl Fn(usize, &[u32]) + Sync) {
+        for phase in &self.phase_stripes {
+            phase.par_iter().filter(|&&s| keep(s as usize)).for_each(|&s| {
+                let s = s as usize;
+                work(s, &self.stripe_atoms[self.stripe_offsets[s] as usize..self.stripe_offsets[s + 1] as usize]);
+            });
+        }
+    }
+
+    /// Start of each stripe's atoms in [`NeighborList::stripe_atoms`], with the total at the end.
+    pub fn stripe_offsets(&self) -> &[u32] {
+        &self.stripe_offsets
+    }
+
+    /// The atoms stripe by stripe, each stripe's in increasing index.
+    pub fn stripe_atoms(&self) -> &[u32] {
+        &self.stripe_atoms
+    }
+
+    /// The stripe whose pairs reach into stripe `s` (`None` for the first of a non-periodic box,
+    /// or with one stripe).
+    pub fn stripe_before(&self, s: usize) -> Option<usize> {
+        let n = self.stripe_count();
+        match (s, self.periodic_y) {
+            _ if n < 2 => None,
+            (0, true) => Some(n - 1),
+            (0, false) => None,
+            _ => Some(s - 1),
         }
     }
 

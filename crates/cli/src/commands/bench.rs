@@ -208,6 +208,11 @@ pub fn run(b: Bench) -> Result<()> {
     let mut atoms = Atoms::new(lat.block(a.nx, a.ny), eam.mass_amu);
     create_velocities(&mut atoms, 300.0, a.seed);
     let mut sys = MdSystem::new(atoms, bx, eam, a.skin_a, a.timestep_fs * FS_TO_PS)?;
+    let comm = crate::processes::comm();
+    if comm.size() > 1 {
+        sys.forces.comm = Some(comm.clone());
+    }
+    sys.forces.pass_seconds = [0.0; 3];
     let e0 = sys.potential_energy + nanoindent_md::integrate::kinetic_energy(&sys.atoms);
     let t0 = Instant::now();
     for _ in 0..a.steps {
@@ -222,10 +227,16 @@ pub fn run(b: Bench) -> Result<()> {
         "seconds": seconds,
         "atom_steps_per_s": (n as f64 * a.steps as f64) / seconds,
         "threads": rayon::current_num_threads(),
+        "processes": comm.size(),
+        "density_pass_s": sys.forces.pass_seconds[0],
+        "embedding_pass_s": sys.forces.pass_seconds[1],
+        "force_pass_s": sys.forces.pass_seconds[2],
         "neighbor_builds": sys.nlist.builds,
         "energy_drift_eV_per_atom": (e1 - e0) / n as f64,
         "potential": a.potential,
     });
-    super::print_out(&serde_json::to_string(&out)?)?;
+    if comm.rank() == 0 {
+        super::print_out(&serde_json::to_string(&out)?)?;
+    }
     Ok(())
 }

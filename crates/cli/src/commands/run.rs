@@ -129,6 +129,23 @@ fn new_run_folder(explicit: Option<&Path>, cfg: &Config, echo: bool) -> Result<(
     Ok((dir, log))
 }
 
+/// The private output folder of a process other than rank 0 (which alone writes the run's
+/// folder): the same files are made there, and removed at the end.
+struct ScratchFolder(PathBuf);
+
+impl ScratchFolder {
+    /// A new scratch folder for this process, in the system's temporary folder.
+    fn new(rank: usize) -> Self {
+        ScratchFolder(std::env::temp_dir().join(format!("nanoindent-rank{rank}-{}", std::process::id())))
+    }
+}
+
+impl Drop for ScratchFolder {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
 /// A line in log.txt (and on stderr when not drawing a progress bar).
 struct Log {
     file: std::fs::File,
@@ -167,16 +184,19 @@ impl MeanLoad {
     }
 }
 
-/// Progress on a terminal (a bar) or in plain lines every tenth of the run.
+/// Progress on a terminal (a bar) or in plain lines every tenth of the run; none on the processes
+/// of a run other than rank 0.
 struct Progress {
     bar: Option<indicatif::ProgressBar>,
     total: u64,
     last: u64,
+    shown: bool,
 }
 
 impl Progress {
     fn new(total: u64, tty: bool) -> Self {
-        let bar = tty.then(|| {
+        let shown = crate::processes::writes_output();
+        let bar = (tty && shown).then(|| {
             let b = indicatif::ProgressBar::new(total);
             b.set_style(
                 indicatif::ProgressStyle::with_template("{bar:30} {percent:>3}% {msg} ETA {eta}")
@@ -184,7 +204,7 @@ impl Progress {
             );
             b
         });
-        Progress { bar, total, last: 0 }
+        Progress { bar, total, last: 0, shown }
     }
 
     fn update(&mut self, step: u64, msg: String) {
@@ -192,7 +212,7 @@ impl Progress {
         if let Some(b) = &self.bar {
             b.set_position(step);
             b.set_message(msg);
-        } else if step * 10 / t > self.last * 10 / t || step == self.total {
+        } else if self.shown && (step * 10 / t > self.last * 10 / t || step == self.total) {
             eprintln!("{:>3}% {msg}", step * 100 / t);
             self.last = step;
         }
@@ -359,6 +379,16 @@ fn snapshots(model: &MdModel, csp: &[f64], dir: &Path) -> Result<()> {
 /// `run`.
 pub fn run(a: RunArgs) -> Result<()> {
     let cfg = run_config(&a)?;
+    let comm = crate::processes::comm();
+    let lead = comm.rank() == 0;
+    if comm.size() > 1 && a.resume.is_some() {
+        bail!(
+            "--resume with {} MPI processes: resume serially (with threads); a checkpoint does not depend on how many processes wrote it",
+            comm.size()
+        );
+    }
+    let scratch = (!lead).then(|| ScratchFolder::new(comm.rank()));
+    let out = scratch.as_ref().map(|s| s.0.as_path()).or(a.out.as_deref());
     if let Some(d) = &a.resume {
         crate::checkpointing::check_belongs(d, &cfg)?;
         if a.out.is_some() {
@@ -367,11 +397,15 @@ pub fn run(a: RunArgs) -> Result<()> {
     }
     crate::checkpointing::catch_ctrl_c();
     if cfg.method == Method::Gimp {
-        return run_continuum(cfg, a.out.as_deref(), a.resume.as_deref());
+        return run_continuum(cfg, out, a.resume.as_deref());
     }
-    let (fresh, derived) = if cfg.method == Method::Coupled { crate::coupled::build(&cfg)? } else { build(&cfg)? };
+    let (mut fresh, derived) = if cfg.method == Method::Coupled { crate::coupled::build(&cfg)? } else { build(&cfg)? };
+    if comm.size() > 1 {
+        fresh.sys.forces.comm = Some(comm.clone());
+    }
     let cfg_hash = crate::checkpointing::config_hash(&cfg);
     let tty = std::io::stderr().is_terminal();
+    let echo = !tty && lead;
     let wall = Instant::now();
     let mut names = vec!["log.txt", "load_depth.csv", "thermo.csv", "atoms.lammpstrj"];
     let mut thermo_columns = vec!["step", "time_ps", "temperature_K", "potential_eV", "kinetic_eV", "total_eV"];
@@ -405,7 +439,7 @@ pub fn run(a: RunArgs) -> Result<()> {
             let len = crate::checkpointing::length_of(files, n)?;
             Ok(nanoindent_io::checkpoint::reopen_at(&dir.join(n), len)?)
         };
-        log = Log { file: reopen("log.txt")?, echo: !tty };
+        log = Log { file: reopen("log.txt")?, echo };
         let len = |n: &str| crate::checkpointing::length_of(files, n);
         load_csv = CsvWriter::resume(&dir.join("load_depth.csv"), load_columns.len(), len("load_depth.csv")?)?;
         thermo = CsvWriter::resume(&dir.join("thermo.csv"), thermo_columns.len(), len("thermo.csv")?)?;
@@ -426,7 +460,7 @@ pub fn run(a: RunArgs) -> Result<()> {
         log.line(&crate::checkpointing::resumed_line(&header, start as f64 * model.sys.dt_ps))?;
     } else {
         model = fresh;
-        (dir, log) = new_run_folder(a.out.as_deref(), &cfg, !tty)?;
+        (dir, log) = new_run_folder(out, &cfg, echo)?;
         log.line(&format!(
             "nanoindent {}: {} atoms ({} fixed), {} steps of {} fs, output in {}",
             env!("CARGO_PKG_VERSION"),
@@ -462,7 +496,7 @@ pub fn run(a: RunArgs) -> Result<()> {
         dumps = DumpWriter::create(&dir.join("atoms.lammpstrj"))?;
         model.sys.options.per_atom_energy = true;
         model.sys.compute_forces();
-        dump(&model, &mut dumps, cfg.output.snapshots.then_some(dir.as_path()))?;
+        dump(&model, &mut dumps, (cfg.output.snapshots && lead).then_some(dir.as_path()))?;
         // a coupled model's continuum: ParaView frames with the atom frames
         point_frames = Vec::new();
         if let Some(c) = &model.coupling {
@@ -476,7 +510,7 @@ pub fn run(a: RunArgs) -> Result<()> {
         start = 0;
     }
     let rep = model.relax.expect("relaxed");
-    let pictures = cfg.output.snapshots.then_some(dir.as_path());
+    let pictures = (cfg.output.snapshots && lead).then_some(dir.as_path());
     let dt = model.sys.dt_ps;
     let every = ((cfg.output.every_ps / dt).round() as u64).max(1);
     let dump_every = (cfg.output.dump_every_ps / dt).round() as u64;
@@ -485,7 +519,8 @@ pub fn run(a: RunArgs) -> Result<()> {
     let mut progress = Progress::new(total_steps, tty);
     let t_loop = Instant::now();
     while model.sys.step < total_steps {
-        let stop = crate::checkpointing::stop_requested();
+        // (all processes stop at the same step)
+        let stop = comm.any(crate::checkpointing::stop_requested());
         let s = model.sys.step;
         if stop || (checkpoint_every > 0 && s > start && s % checkpoint_every == 0) {
             if stop {
@@ -619,6 +654,7 @@ pub fn run(a: RunArgs) -> Result<()> {
         "atom_steps_per_s": atom_steps,
         "wall_time_s": wall.elapsed().as_secs_f64(),
         "threads": rayon::current_num_threads(),
+        "processes": comm.size(),
         "relax_iterations": rep.iterations,
     });
     nanoindent_io::write_atomic(&dir.join("summary.json"), serde_json::to_string_pretty(&summary)?.as_bytes())?;
@@ -639,10 +675,12 @@ pub fn run(a: RunArgs) -> Result<()> {
         atom_steps,
         wall.elapsed().as_secs_f64()
     ))?;
-    if tty {
+    if tty && lead {
         eprintln!("done: max load {max_load:.2} nN at {depth_at_max:.2} Å; {drop_text}; results in {}", dir.display());
     }
-    super::print_out(&dir.display().to_string())?;
+    if lead {
+        super::print_out(&dir.display().to_string())?;
+    }
     Ok(())
 }
 
@@ -696,6 +734,8 @@ fn run_continuum(cfg: Config, out: Option<&Path>, resume: Option<&Path>) -> Resu
     let tty = std::io::stderr().is_terminal();
     let wall = Instant::now();
     let steps = described["steps"].as_u64().unwrap_or(0);
+    let comm = crate::processes::comm();
+    let echo = !tty && comm.rank() == 0;
     let load_columns = ["step", "time_ps", "depth_A", "load_nN", "load_N_per_m", "load_x_nN", "load_mean_nN"];
     let thermo_columns = ["step", "time_ps", "kinetic_eV", "strain_eV", "total_eV"];
     let mut names = vec!["log.txt", "load_depth.csv", "thermo.csv"];
@@ -709,7 +749,7 @@ fn run_continuum(cfg: Config, out: Option<&Path>, resume: Option<&Path>) -> Resu
             nanoindent_io::checkpoint::read(&d.join(crate::checkpointing::FILE))?;
         dir = d.to_path_buf();
         let len = |n: &str| crate::checkpointing::length_of(&st.files, n);
-        log = Log { file: nanoindent_io::checkpoint::reopen_at(&dir.join("log.txt"), len("log.txt")?)?, echo: !tty };
+        log = Log { file: nanoindent_io::checkpoint::reopen_at(&dir.join("log.txt"), len("log.txt")?)?, echo };
         load_csv = CsvWriter::resume(&dir.join("load_depth.csv"), load_columns.len(), len("load_depth.csv")?)?;
         thermo = CsvWriter::resume(&dir.join("thermo.csv"), thermo_columns.len(), len("thermo.csv")?)?;
         dd_csv = match fresh.dd {
@@ -725,7 +765,7 @@ fn run_continuum(cfg: Config, out: Option<&Path>, resume: Option<&Path>) -> Resu
         log.line(&crate::checkpointing::resumed_line(&header, start as f64 * model.dt_ps))?;
     } else {
         model = fresh;
-        (dir, log) = new_run_folder(out, &cfg, !tty)?;
+        (dir, log) = new_run_folder(out, &cfg, echo)?;
         log.line(&format!(
             "nanoindent {} (continuum): {} material points, {} nodes, cell {:.3} Å, {steps} steps of {:.1} fs, output in {}",
             env!("CARGO_PKG_VERSION"),
@@ -787,7 +827,7 @@ fn run_continuum(cfg: Config, out: Option<&Path>, resume: Option<&Path>) -> Resu
     let mut progress = Progress::new(steps, tty);
     let t_loop = Instant::now();
     for s in start + 1..=steps {
-        let stop = crate::checkpointing::stop_requested();
+        let stop = comm.any(crate::checkpointing::stop_requested());
         if stop || (checkpoint_every > 0 && s - 1 > start && (s - 1) % checkpoint_every == 0) {
             if stop {
                 log.line(&format!(
@@ -868,6 +908,7 @@ fn run_continuum(cfg: Config, out: Option<&Path>, resume: Option<&Path>) -> Resu
         "point_updates_per_s": model.solver.points.len() as f64 * (steps - start) as f64 / loop_s,
         "wall_time_s": wall.elapsed().as_secs_f64(),
         "threads": rayon::current_num_threads(),
+        "processes": comm.size(),
     });
     nanoindent_io::write_atomic(&dir.join("summary.json"), serde_json::to_string_pretty(&summary)?.as_bytes())?;
     nanoindent_io::plot::line_plot(
@@ -881,6 +922,8 @@ fn run_continuum(cfg: Config, out: Option<&Path>, resume: Option<&Path>) -> Resu
         "done: max load {max_load:.2} nN at {depth_at_max:.2} Å; wall {:.1} s",
         wall.elapsed().as_secs_f64()
     ))?;
-    super::print_out(&dir.display().to_string())?;
+    if comm.rank() == 0 {
+        super::print_out(&dir.display().to_string())?;
+    }
     Ok(())
 }

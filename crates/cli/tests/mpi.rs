@@ -1,0 +1,124 @@
+//! MPI runs (`cargo test --release --features mpi`; needs `mpirun` of Open MPI): the same scenario
+//! serially, with threads and with 2 and 3 MPI processes writes the same files, and a checkpoint
+//! written by an MPI run restarts serially with the same result.
+#![cfg(feature = "mpi")]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> &'static str {
+    env!("CARGO_BIN_EXE_nanoindent")
+}
+
+fn tmp(tag: &str) -> PathBuf {
+    let p = std::env::temp_dir().join(format!("nanoindent-mpi-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&p);
+    p
+}
+
+/// `nanoindent` with `args`, under `mpirun -n ranks` (with one thread each) unless `ranks` is 0,
+/// with the system's temporary folder `scratch` if given.
+fn nanoindent(ranks: usize, args: &[&str], scratch: Option<&Path>) -> Output {
+    let mut cmd = if ranks == 0 {
+        Command::new(bin())
+    } else {
+        let mut c = Command::new("mpirun");
+        c.args(["--allow-run-as-root", "--oversubscribe", "-n", &ranks.to_string(), bin(), "--threads", "1"]);
+        c
+    };
+    if let Some(t) = scratch {
+        std::fs::create_dir_all(t).unwrap();
+        cmd.env("TMPDIR", t);
+    }
+    let o = cmd.args(args).output().expect("mpirun (Open MPI) must be installed for the MPI tests");
+    assert!(o.status.success(), "{args:?} on {ranks} ranks: {}", String::from_utf8_lossy(&o.stderr));
+    o
+}
+
+/// The default three-scale scenario to past its first passing of a dislocation into the continuum.
+const TO_FIRST_PASSING: [&str; 4] =
+    ["--set", "indenter.stages=[{velocity_m_per_s=72.0, to_depth_nm=1.1}]", "--set", "output.dump_every_ps=5"];
+
+const FILES: [&str; 4] = ["load_depth.csv", "thermo.csv", "dislocations.csv", "atoms.lammpstrj"];
+
+fn run_into(out: &Path, ranks: usize, threads: Option<&str>, extra: &[&str], scratch: Option<&Path>) {
+    let mut args: Vec<&str> = Vec::new();
+    if let Some(t) = threads {
+        args.extend(["--threads", t]);
+    }
+    let o = out.to_str().unwrap();
+    args.extend(["run", "--out", o]);
+    args.extend(TO_FIRST_PASSING);
+    args.extend(extra);
+    nanoindent(ranks, &args, scratch);
+}
+
+/// The dislocation events of a log: its lines without the wall-time figures.
+fn events(dir: &Path) -> Vec<String> {
+    let log = std::fs::read_to_string(dir.join("log.txt")).unwrap();
+    log.lines().filter(|l| l.contains("dislocation")).map(str::to_string).collect()
+}
+
+#[test]
+fn serial_threads_and_two_and_three_processes_write_the_same_files() {
+    let serial = tmp("serial");
+    run_into(&serial, 0, Some("1"), &[], None);
+    let ev = events(&serial);
+    assert!(ev.iter().any(|l| l.contains("passed into the continuum")), "no passing: {ev:?}");
+    let threads = tmp("threads");
+    run_into(&threads, 0, Some("2"), &[], None);
+    let mut others = vec![threads];
+    let scratch = tmp("scratch");
+    for ranks in [2, 3] {
+        let out = tmp(&format!("ranks{ranks}"));
+        run_into(&out, ranks, None, &[], Some(&scratch));
+        let s: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(s["processes"], ranks, "the run did not see its {ranks} processes");
+        others.push(out);
+    }
+    for o in &others {
+        for f in FILES {
+            assert!(
+                std::fs::read(o.join(f)).unwrap() == std::fs::read(serial.join(f)).unwrap(),
+                "{f} of {} differs from the serial run",
+                o.display()
+            );
+        }
+        assert_eq!(events(o), ev, "dislocation events of {}", o.display());
+        // rank 0 alone writes the run's folder; the others' scratch folders are gone
+        std::fs::remove_dir_all(o).ok();
+    }
+    let left = std::fs::read_dir(&scratch)
+        .unwrap()
+        .filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().starts_with("nanoindent-rank"))
+        .count();
+    assert_eq!(left, 0, "scratch folders of ranks other than 0 were left behind");
+    std::fs::remove_dir_all(&serial).ok();
+    std::fs::remove_dir_all(&scratch).ok();
+}
+
+#[test]
+fn a_checkpoint_written_by_two_processes_restarts_serially_with_the_same_result() {
+    let mpi = tmp("ckpt");
+    run_into(&mpi, 2, None, &["--set", "output.checkpoint_every_ps=5"], None);
+    let serial = tmp("ckpt-serial");
+    run_into(&serial, 0, None, &["--set", "output.checkpoint_every_ps=5"], None);
+    // the MPI run's last periodic checkpoint, resumed by one process: its files cut back to
+    // that point and written again, equal to the serial run's
+    nanoindent(0, &["run", "--resume", mpi.to_str().unwrap()], None);
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(mpi.join("summary.json")).unwrap()).unwrap();
+    assert!(s["resumed_at_step"].as_u64().unwrap() > 0);
+    assert_eq!(s["processes"], 1);
+    for f in FILES {
+        assert!(std::fs::read(mpi.join(f)).unwrap() == std::fs::read(serial.join(f)).unwrap(), "{f} differs");
+    }
+    // resuming with several processes is refused with a message
+    let o = Command::new("mpirun")
+        .args(["--allow-run-as-root", "--oversubscribe", "-n", "2", bin(), "run", "--resume", mpi.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("resume serially"), "{}", String::from_utf8_lossy(&o.stderr));
+    std::fs::remove_dir_all(&mpi).ok();
+    std::fs::remove_dir_all(&serial).ok();
+}

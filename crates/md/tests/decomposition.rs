@@ -1,0 +1,78 @@
+//! Several processes sharing the pair work (played by threads through `ThreadGroup`) give the same
+//! bits as one: forces, energies, virials and whole trajectories across neighbour-list rebuilds.
+
+use nanoindent_core::Vec2;
+use nanoindent_core::comm::{Comm, ThreadGroup};
+use nanoindent_md::cauchy_born::lattice_properties;
+use nanoindent_md::velocity::create_velocities;
+use nanoindent_md::{Atoms, Eam, ForceOptions, MdSystem, SimBox};
+use std::sync::Arc;
+
+/// A hot crystal of 30 × 48 atoms, periodic in x and, if asked, in y (else a slab with free faces).
+fn system(periodic_y: bool) -> MdSystem {
+    let eam = Eam::load("builtin:Cu-zjw04").unwrap();
+    let lat = lattice_properties(&eam).lattice();
+    let (nx, ny) = (30, 48);
+    let bx =
+        SimBox::new(Vec2::ZERO, Vec2::new(nx as f64 * lat.r0_a, ny as f64 * lat.row_spacing()), [true, periodic_y]);
+    let mut atoms = Atoms::new(lat.block(nx, ny), eam.mass_amu);
+    create_velocities(&mut atoms, 900.0, 5);
+    MdSystem::new(atoms, bx, eam, 0.6, 0.002).unwrap()
+}
+
+/// What a run leaves: positions, velocities, forces, per-atom energies and virials, total
+/// energy, and how many list builds it crossed.
+type State = (Vec<Vec2>, Vec<Vec2>, Vec<Vec2>, Vec<f64>, Vec<[f64; 3]>, f64, u64);
+
+fn run(mut sys: MdSystem, comm: Option<Arc<dyn Comm>>, steps: usize) -> State {
+    sys.forces.comm = comm;
+    for _ in 0..steps {
+        sys.step().unwrap();
+    }
+    sys.options = ForceOptions { per_atom_energy: true, per_atom_virial: true };
+    sys.compute_forces();
+    let a = &sys.atoms;
+    let w = a.virial.iter().map(|w| [w.xx, w.yy, w.xy]).collect();
+    (a.x.clone(), a.v.clone(), a.f.clone(), a.energy.clone(), w, sys.potential_energy, sys.nlist.builds)
+}
+
+#[test]
+fn two_and_three_processes_give_the_bits_of_one() {
+    for periodic_y in [false, true] {
+        let serial = run(system(periodic_y), None, 250);
+        assert!(serial.6 > 1, "the test must cross neighbour-list rebuilds");
+        for size in [2, 3] {
+            let group = ThreadGroup::new(size);
+            let results: Vec<State> = std::thread::scope(|s| {
+                let handles: Vec<_> = group
+                    .into_iter()
+                    .map(|c| s.spawn(move || run(system(periodic_y), Some(Arc::new(c) as Arc<dyn Comm>), 250)))
+                    .collect();
+                handles.into_iter().map(|h| h.join().unwrap()).collect()
+            });
+            for (rank, r) in results.iter().enumerate() {
+                let what = format!("periodic_y {periodic_y}, {size} processes, rank {rank}");
+                assert_eq!(r.5.to_bits(), serial.5.to_bits(), "{what}: energy");
+                assert!(r.0 == serial.0 && r.1 == serial.1, "{what}: trajectory");
+                assert!(r.2 == serial.2 && r.3 == serial.3 && r.4 == serial.4, "{what}: forces, energies or virials");
+            }
+        }
+    }
+}
+
+#[test]
+fn a_share_without_atoms_still_takes_part() {
+    // more processes than stripes with atoms: the extra ones own nothing and still exchange
+    let serial = run(system(false), None, 20);
+    let group = ThreadGroup::new(40);
+    let results: Vec<State> = std::thread::scope(|s| {
+        let handles: Vec<_> = group
+            .into_iter()
+            .map(|c| s.spawn(move || run(system(false), Some(Arc::new(c) as Arc<dyn Comm>), 20)))
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for r in &results {
+        assert!(r.0 == serial.0 && r.2 == serial.2 && r.5.to_bits() == serial.5.to_bits());
+    }
+}
