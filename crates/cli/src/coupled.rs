@@ -21,12 +21,14 @@ use crate::config::{Config, Method, Sides};
 use crate::model::{Derived, MdModel};
 use anyhow::Result;
 use nanoindent_core::Vec2;
+use nanoindent_core::parallel::SharedMut;
 use nanoindent_core::rng::Stream;
 use nanoindent_core::units::{BOLTZMANN_EV_PER_K, MVV_TO_EV};
 use nanoindent_coupling::detection::{Detection, DetectionBand};
 use nanoindent_coupling::handshake::{Zone, Zones, atoms_to_nodes, averaged_velocities};
 use nanoindent_gimp::Solver;
 use nanoindent_md::Atoms;
+use rayon::prelude::*;
 use std::time::Instant;
 
 /// Time over which a dislocation passed from the atoms enters the continuum's boundary data
@@ -104,6 +106,12 @@ pub struct Coupling {
     /// Dislocations found by the band so far (a dislocation that crosses several triangles of
     /// the strip counts once).
     pub detected: usize,
+    /// Dislocations found by the band and kept in the atoms (no discrete dislocations, or a
+    /// plane that does not leave the MD region).
+    pub kept: usize,
+    /// Exits and annihilations of discrete dislocations not yet logged, with their time (ps).
+    #[serde(skip)]
+    pub dd_events: Vec<(f64, nanoindent_dd::dynamics::Happening)>,
     /// The last triangle position of each dislocation found: slip system, sense and centroid.
     tracks: Vec<(usize, f64, Vec2)>,
     /// The discrete dislocations of the continuum (`[dislocations]`), into which the band
@@ -334,6 +342,8 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
         scratch_at: Vec::new(),
         detection_every: c.detection_every_steps,
         detected: 0,
+        kept: 0,
+        dd_events: Vec::new(),
         tracks: Vec::new(),
         drive_weights: Vec::new(),
         band_damping_per_ps: c.band_damping_per_ps,
@@ -368,8 +378,12 @@ impl Coupling {
         // grid → inner-zone nodes
         if let Some(oldest) = self.history.front() {
             let inv = 1.0 / (self.history.len() as f64 * self.dt_ps);
-            self.step_v.clear();
-            self.step_v.extend(atoms.x.iter().zip(oldest).map(|(x, p)| (*x - *p) * inv));
+            self.step_v.resize(atoms.len(), Vec2::ZERO);
+            self.step_v
+                .par_iter_mut()
+                .with_min_len(4096)
+                .zip(atoms.x.par_iter().zip(oldest.par_iter()))
+                .for_each(|(v, (x, p))| *v = (*x - *p) * inv);
         } else {
             self.step_v.clone_from(&atoms.v);
         }
@@ -438,6 +452,8 @@ impl Coupling {
             dd.totals.exits += e.exits;
             dd.totals.annihilations += e.annihilations;
             dd.totals.nucleations += e.nucleations;
+            let t_end = self.time_ps + self.dt_ps;
+            self.dd_events.extend(dd.set.happened.drain(..).map(|h| (t_end, h)));
             let limit = -2.0 * self.solver.grid.finest_h();
             let mut held_now = Vec::new();
             for d in dd.set.list.iter_mut().filter(|d| d.state == nanoindent_dd::State::Dd) {
@@ -475,9 +491,13 @@ impl Coupling {
         }
         self.time_ps += self.dt_ps;
         let g = &self.solver.grid;
-        self.drive_weights.clear();
-        self.drive_weights
-            .extend(self.outer.iter().chain(&self.band).map(|&k| g.hat_weights(atoms.x[k] + self.offset)));
+        let offset = self.offset;
+        self.outer
+            .par_iter()
+            .chain(self.band.par_iter())
+            .with_min_len(256)
+            .map(|&k| g.hat_weights(atoms.x[k] + offset))
+            .collect_into_vec(&mut self.drive_weights);
         std::mem::swap(&mut self.v_old, &mut self.v_new);
         self.v_new.copy_from_slice(&self.solver.grid.velocity);
         self.seconds.set(self.seconds.get() + t0.elapsed().as_secs_f64());
@@ -491,27 +511,39 @@ impl Coupling {
     pub fn drive(&self, atoms: &mut Atoms, fraction: f64, dt_ps: f64, step: u64) {
         let t0 = Instant::now();
         let (outer, band) = self.drive_weights.split_at(self.outer.len());
-        let rate = |i: usize| self.tilde_rate.get(i).copied().unwrap_or(Vec2::ZERO);
-        for (i, (&k, w)) in self.outer.iter().zip(outer).enumerate() {
-            let v = self.grid_velocity(w, fraction) + rate(i);
-            atoms.v[k] = v;
-            atoms.x[k] += v * dt_ps;
-        }
+        let (tilde_rate, v_old, v_new) = (&self.tilde_rate, &self.v_old, &self.v_new);
+        let rate = |i: usize| tilde_rate.get(i).copied().unwrap_or(Vec2::ZERO);
+        let grid_velocity = |w: &([(usize, f64); 8], usize)| grid_velocity(v_old, v_new, w, fraction);
+        let (xs, vs) = (SharedMut::new(&mut atoms.x), SharedMut::new(&mut atoms.v));
+        self.outer.par_iter().zip(outer).enumerate().with_min_len(256).for_each(|(i, (&k, w))| {
+            let v = grid_velocity(w) + rate(i);
+            // SAFETY: the outer atoms are distinct, each written by one thread.
+            unsafe {
+                *vs.get(k) = v;
+                *xs.get(k) += v * dt_ps;
+            }
+        });
         let n_outer = self.outer.len();
         if self.band_damping_per_ps > 0.0 {
             let keep = (-self.band_damping_per_ps * dt_ps).exp();
             let kt_over_m = BOLTZMANN_EV_PER_K * self.band_temperature_k / (atoms.mass_amu * MVV_TO_EV);
             let sigma = ((1.0 - keep * keep) * kt_over_m).sqrt();
             let step_seed = self.seed ^ step.wrapping_mul(0xD1B5_4A32_D192_ED03);
-            for (i, (&k, w)) in self.band.iter().zip(band).enumerate() {
-                let v = self.grid_velocity(w, fraction) + rate(n_outer + i);
+            let ids = &atoms.id;
+            self.band.par_iter().zip(band).enumerate().with_min_len(256).for_each(|(i, (&k, w))| {
+                let v = grid_velocity(w) + rate(n_outer + i);
                 let noise = if sigma > 0.0 {
-                    Vec2::from(Stream::new(step_seed, atoms.id[k]).normal_pair()) * sigma
+                    Vec2::from(Stream::new(step_seed, ids[k]).normal_pair()) * sigma
                 } else {
                     Vec2::ZERO
                 };
-                atoms.v[k] = v + (atoms.v[k] - v) * keep + noise;
-            }
+                // SAFETY: the band's atoms are distinct (and not outer atoms), each written by
+                // one thread.
+                unsafe {
+                    let vk = vs.get(k);
+                    *vk = v + (*vk - v) * keep + noise;
+                }
+            });
         }
         self.seconds.set(self.seconds.get() + t0.elapsed().as_secs_f64());
     }
@@ -529,9 +561,19 @@ impl Coupling {
         let mut out = Vec::with_capacity(found.len());
         for f in found {
             let to = self.pass(&f, atoms);
+            self.kept += usize::from(to.is_none());
             out.push((f, to));
         }
         out
+    }
+
+    /// Dislocations known to be in the atoms: those the band found and kept there, and those
+    /// returned from the continuum. (The band sees only its strip: a dislocation that nucleates
+    /// and stays inside the MD region, or leaves it through the top surface, is not counted.)
+    pub fn dislocations_in_md(&self) -> usize {
+        let returned =
+            self.dd.as_ref().map_or(0, |dd| dd.set.list.iter().filter(|d| d.state == nanoindent_dd::State::Md).count());
+        self.kept + returned
     }
 
     /// Passes one dislocation found at `f` (workpiece frame) into the continuum; its new core.
@@ -743,14 +785,12 @@ impl Coupling {
         let core_n = atoms.mobile_count() - self.band.len();
         (t_of(mobile_sum - band_sum, core_n), t_of(band_sum, self.band.len()))
     }
+}
 
-    /// The continuum's velocity from grid-function weights, `fraction` of the way through the
-    /// current continuum step, Å/ps.
-    fn grid_velocity(&self, (weights, count): &([(usize, f64); 8], usize), fraction: f64) -> Vec2 {
-        weights[..*count]
-            .iter()
-            .fold(Vec2::ZERO, |s, &(n, w)| s + (self.v_old[n] * (1.0 - fraction) + self.v_new[n] * fraction) * w)
-    }
+/// The continuum's velocity from grid-function weights, `fraction` of the way from the node
+/// velocities `v_old` at the start of the current continuum step to `v_new` at its end, Å/ps.
+fn grid_velocity(v_old: &[Vec2], v_new: &[Vec2], (weights, count): &([(usize, f64); 8], usize), fraction: f64) -> Vec2 {
+    weights[..*count].iter().fold(Vec2::ZERO, |s, &(n, w)| s + (v_old[n] * (1.0 - fraction) + v_new[n] * fraction) * w)
 }
 
 #[cfg(test)]
@@ -762,8 +802,13 @@ mod tests {
     /// A small coupled model: 20 nm × 12 nm, MD region 8 nm × 6 nm, two grid levels, the atoms
     /// relaxed tightly (so that what moves afterwards is the coupling's doing).
     fn small(extra: &str) -> MdModel {
+        small_relaxed_to(extra, 1e-9)
+    }
+
+    /// `small`, relaxed until no force exceeds `tolerance` (eV/Å).
+    fn small_relaxed_to(extra: &str, tolerance: f64) -> MdModel {
         let text = format!(
-            "method = \"coupled\"\n[workpiece]\nwidth_nm = 20.0\nheight_nm = 12.0\n[md]\nregion_width_nm = 8.0\nregion_height_nm = 6.0\n[gimp]\nlevels = 2\n[relax]\nforce_tolerance_eV_per_A = 1e-9\nmax_iterations = 100000\n{extra}"
+            "method = \"coupled\"\n[workpiece]\nwidth_nm = 20.0\nheight_nm = 12.0\n[md]\nregion_width_nm = 8.0\nregion_height_nm = 6.0\n[gimp]\nlevels = 2\n[relax]\nforce_tolerance_eV_per_A = {tolerance:e}\nmax_iterations = 1000000\n{extra}"
         );
         let cfg = Config::parse("test", &text, &[]).unwrap();
         let (mut model, _) = build(&cfg).unwrap();
@@ -796,7 +841,7 @@ mod tests {
         // Galilean invariance: the same model translating at v0 differs from it at rest by v0
         // alone (the residual forces of the relaxation act alike in both)
         let run = |v0: Vec2| {
-            let mut model = small("[run]\nduration_ps = 1.0\n");
+            let mut model = small_relaxed_to("[run]\nduration_ps = 1.0\n", TOLERANCE);
             model.sys.atoms.v.iter_mut().for_each(|v| *v = v0);
             let c = model.coupling.as_mut().unwrap();
             c.solver.points.v.iter_mut().for_each(|v| *v = v0);
@@ -815,12 +860,14 @@ mod tests {
             let c = model.coupling.unwrap();
             (model.sys.atoms.v, c.solver.points.v)
         };
+        const TOLERANCE: f64 = 1e-12;
         let v0 = Vec2::new(0.3, -0.2);
         let (rest, moving) = (run(Vec2::ZERO), run(v0));
         let worst = |a: &[Vec2], b: &[Vec2]| a.iter().zip(b).map(|(p, q)| (*q - *p - v0).length()).fold(0.0, f64::max);
         let (atoms, points) = (worst(&rest.0, &moving.0), worst(&rest.1, &moving.1));
-        // (what is left is the relaxation's last 1e-9 eV/Å meeting the points' cell crossings)
-        assert!(atoms < 1e-8 && points < 1e-8, "atoms off by {atoms:e}, points by {points:e} Å/ps");
+        // (what is left is the relaxation's residual forces meeting the points' cell crossings:
+        // 5.6e-12 Å/ps relaxed to 1e-12 eV/Å, about 1e-9 relaxed to 1e-9 eV/Å)
+        assert!(atoms < 1e-10 && points < 1e-10, "atoms off by {atoms:e}, points by {points:e} Å/ps");
     }
 
     /// A longitudinal pulse (velocity the derivative of a Gaussian of 1/e half-width `width_a`
@@ -1010,9 +1057,19 @@ mod passing_tests {
         let medium = c.dd.as_ref().unwrap().set.medium;
         let b_e = r0 * s.dot(e);
         let energies = |sys: &mut nanoindent_md::MdSystem| {
-            sys.options.per_atom_energy = true;
+            sys.options = nanoindent_md::ForceOptions { per_atom_energy: true, per_atom_virial: true };
             sys.compute_forces();
             sys.atoms.energy.clone()
+        };
+        // the mean virial stress of the mobile atoms farther than 4 r0 from both cores, and the
+        // largest change of one atom's stress there, eV/Å² per layer
+        let area = model.lattice.lattice().area_per_atom();
+        let stress_far = |sys: &nanoindent_md::MdSystem, cores: &[Vec2]| -> Vec<(usize, [f64; 3])> {
+            let a = &sys.atoms;
+            (0..a.len())
+                .filter(|&k| !a.fixed[k] && cores.iter().all(|c| ((a.x[k] + offset) - *c).length() > 4.0 * r0))
+                .map(|k| (k, [a.virial[k].xx / area, a.virial[k].yy / area, a.virial[k].xy / area]))
+                .collect()
         };
         let crystal = energies(&mut model.sys);
         for k in 0..model.sys.atoms.len() {
@@ -1020,11 +1077,37 @@ mod passing_tests {
             model.sys.atoms.x[k] += medium.displacement(core, e, b_e, p);
         }
         let with_core = energies(&mut model.sys);
+        let sigma_before = stress_far(&model.sys, &[core]);
         let c = model.coupling.as_mut().unwrap();
         let events = c.check_and_pass(&mut model.sys.atoms);
         assert_eq!(events.len(), 1, "{events:?}");
         assert!(events[0].1.is_some(), "passed");
         let after = energies(&mut model.sys);
+        let new_core = events[0].1.unwrap();
+        let sigma_after = stress_far(&model.sys, &[core]);
+        let c = model.coupling.as_mut().unwrap();
+        // the stress jump: outside 4 r0 of the old core, each free atom's stress changes as the
+        // analytic field of the move predicts (the rest is the lattice's nonlinearity and the
+        // handshake); the largest misfits sit on the slip plane where it meets the driven atoms,
+        // which take the jump up only over the ramp
+        let mu = c.dd.as_ref().unwrap().set.medium;
+        let mut misfit: Vec<f64> = sigma_before
+            .iter()
+            .zip(&sigma_after)
+            .filter(|((k, _), _)| !c.outer.contains(k) && !c.band.contains(k))
+            .map(|((k, a), (_, b))| {
+                let p = model.sys.atoms.x[*k] + offset;
+                let w = mu.stress(new_core, e, b_e, p) - mu.stress(core, e, b_e, p);
+                [b[0] - a[0] - w.xx, b[1] - a[1] - w.yy, b[2] - a[2] - w.xy].iter().fold(0.0f64, |m, v| m.max(v.abs()))
+            })
+            .collect();
+        misfit.sort_by(|a, b| b.total_cmp(a));
+        let (median, p99, worst) = (misfit[misfit.len() / 2], misfit[misfit.len() / 100], misfit[0]);
+        assert!(misfit.len() > 500, "{} atoms", misfit.len());
+        assert!(
+            median < 2e-3 && p99 < 0.05 && worst < 0.15,
+            "stress misfit median {median}, 99 % {p99}, worst {worst} eV/Å²"
+        );
         let near: Vec<usize> = (0..model.sys.atoms.len())
             .filter(|&k| ((model.sys.atoms.x[k] + offset) - core).length() < 3.0 * r0)
             .collect();

@@ -218,6 +218,11 @@ fn a_discrete_dislocation_indentation_shows_load_drops_and_a_residual_depth() {
     assert!(csv.starts_with("time_ps,id,x_A,y_A,slip_deg,sign,state,glide_force_N_per_m\n"));
     assert!(csv.contains(",exited,"));
     assert!(plastic.join("dislocations.pvd").exists());
+    // every exit and annihilation is an event in the log, with its time and place
+    let log = std::fs::read_to_string(plastic.join("log.txt")).unwrap();
+    let lines = |what: &str| log.lines().filter(|l| l.contains(what) && l.starts_with("t = ")).count() as u64;
+    assert_eq!(lines("exited through the surface at ("), d["exits"].as_u64().unwrap(), "{log}");
+    assert_eq!(lines("annihilated at ("), d["annihilations"].as_u64().unwrap(), "{log}");
     std::fs::remove_dir_all(&plastic).ok();
     std::fs::remove_dir_all(&elastic).ok();
 }
@@ -384,6 +389,15 @@ fn a_three_scale_run_gives_the_same_numbers_with_one_two_and_three_threads() {
     }
     let log = std::fs::read_to_string(outs[0].join("log.txt")).unwrap();
     assert!(log.contains("passed into the continuum"), "no passing: {log}");
+    // the counts in thermo.csv: one detected and passed, none known in the atoms, one in the continuum
+    let thermo = std::fs::read_to_string(outs[0].join("thermo.csv")).unwrap();
+    let head: Vec<&str> = thermo.lines().next().unwrap().split(',').collect();
+    let last: Vec<&str> = thermo.lines().last().unwrap().split(',').collect();
+    let col = |name: &str| last[head.iter().position(|h| *h == name).unwrap()].parse::<f64>().unwrap();
+    let passed = log.matches("passed into the continuum").count() as f64;
+    assert_eq!(col("dislocations_passed"), passed);
+    assert_eq!(col("dislocations_in_md"), log.matches("kept in the atoms").count() as f64);
+    assert_eq!(col("dislocations_in_continuum") + col("dislocations_exited"), passed);
     for f in ["load_depth.csv", "thermo.csv", "dislocations.csv", "atoms.lammpstrj"] {
         let first = std::fs::read(outs[0].join(f)).unwrap();
         for o in &outs[1..] {

@@ -17,6 +17,7 @@
 
 use nanoindent_core::Vec2;
 use nanoindent_gimp::Grid;
+use rayon::prelude::*;
 
 /// Where a position lies in a coupled model.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
@@ -200,8 +201,10 @@ pub fn averaged_velocities(x: &[Vec2], v: &[Vec2], select: &[usize], radius_a: f
         fill[b] += 1;
     }
     let r2 = radius_a * radius_a;
+    // (each atom's mean on its own: the same sums with any thread count)
     select
-        .iter()
+        .par_iter()
+        .with_min_len(256)
         .map(|&a| {
             let b = bin(x[a]);
             let (bx, by) = ((b % nx) as i64, (b / nx) as i64);

@@ -125,6 +125,25 @@ pub struct Events {
     pub nucleations: usize,
 }
 
+/// An exit or an annihilation, as the run's log reports it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Happening {
+    /// Dislocation `id` left through a free surface at `at` (Å).
+    Exited {
+        /// Its id.
+        id: u64,
+        /// Where it crossed the surface, Å.
+        at: Vec2,
+    },
+    /// Dislocations `ids` annihilated each other at `at` (Å, the midpoint).
+    Annihilated {
+        /// Their ids.
+        ids: (u64, u64),
+        /// The midpoint of the pair, Å.
+        at: Vec2,
+    },
+}
+
 /// All dislocations of a model with their medium, sources and obstacles.
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Dislocations {
@@ -147,6 +166,9 @@ pub struct Dislocations {
     next_id: u64,
     /// The summed fields of the current step (scratch of `step`).
     sum: FieldSum,
+    /// Exits and annihilations of the steps since the caller last took them (`std::mem::take`).
+    #[serde(skip)]
+    pub happened: Vec<Happening>,
 }
 
 impl Dislocations {
@@ -163,6 +185,7 @@ impl Dislocations {
             annihilation_a: 6.0 * r0_a,
             next_id: 0,
             sum: FieldSum::default(),
+            happened: Vec::new(),
         }
     }
 
@@ -294,6 +317,7 @@ impl Dislocations {
             match crossing(body, d.x, to, self.burgers_a) {
                 Crossing::Inside => self.list[k].x = to,
                 Crossing::Free(at) => {
+                    self.happened.push(Happening::Exited { id: d.id, at });
                     // just outside the surface, one Burgers vector beyond the crossing
                     self.list[k].x = at + s * (self.burgers_a * travel.signum());
                     self.list[k].state = State::Exited;
@@ -347,6 +371,7 @@ impl Dislocations {
                 }
                 let r = b.x - a.x;
                 if r.dot(s.perp()).abs() < 0.5 * self.plane_spacing_a && r.dot(s).abs() < self.annihilation_a {
+                    self.happened.push(Happening::Annihilated { ids: (a.id, b.id), at: a.x + r * 0.5 });
                     gone[i] = true;
                     gone[j] = true;
                     pairs += 1;

@@ -3,7 +3,7 @@
 
 use nanoindent_core::units::EV_PER_A3_TO_GPA;
 use nanoindent_core::{Sym2, Vec2};
-use nanoindent_dd::dynamics::{Body, Mobility};
+use nanoindent_dd::dynamics::{Body, Happening, Mobility};
 use nanoindent_dd::{Dislocations, Isotropic, Obstacle, Source, State};
 
 const R0: f64 = 2.44793;
@@ -78,6 +78,13 @@ fn opposite_dislocations_on_one_plane_attract_and_annihilate() {
     }
     assert_eq!(annihilated, 1);
     assert!(d.list.is_empty());
+    // the log's record: both ids, between where they started
+    match d.happened[..] {
+        [Happening::Annihilated { ids: (0, 1), at }] => {
+            assert!(at.perp_dot(s).abs() < 1e-9 && at.dot(s) > 0.0 && at.dot(s) < 60.0, "{at}")
+        }
+        ref other => panic!("{other:?}"),
+    }
     // on neighbouring planes they would not
     let mut d = set();
     d.add(Vec2::ZERO, 1, 1.0, 1.0, 0.0);
@@ -99,6 +106,10 @@ fn a_dislocation_pushed_to_a_free_surface_exits_and_keeps_the_burgers_vector() {
     }
     assert_eq!(exits, 1);
     assert_eq!(d.list[0].state, State::Exited);
+    match d.happened[..] {
+        [Happening::Exited { id: 0, at }] => assert!((at.y - 200.0).abs() < 1e-9, "{at}"),
+        ref other => panic!("{other:?}"),
+    }
     assert!(d.list[0].x.y > 200.0 && d.list[0].x.y < 200.0 + R0, "{}", d.list[0].x);
     // it left along its 60° plane
     let moved = d.list[0].x - Vec2::new(250.0, 150.0);

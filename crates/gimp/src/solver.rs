@@ -14,6 +14,10 @@
 //! level, the others (those whose domain meets a level interface) the composite weights of
 //! `composite.rs`.
 
+/// Fewest points a thread takes in one go in the per-point loops (a coupled model's continuum
+/// has a few thousand points: larger pieces would leave one thread idle).
+const POINT_CHUNK: usize = 512;
+
 use crate::composite::{Weight, composite_weights, remapped_tensor_weights, within_one_level};
 use crate::grid::{Grid, Level, NodeKind};
 use crate::material::{Hyperelastic, LinearElastic};
@@ -73,6 +77,9 @@ struct Stripes {
     points: Vec<u32>,
     /// Per level: first bucket, number of stripes, and whether its stripes run serially.
     levels: Vec<(usize, usize, bool)>,
+    /// The buckets of the levels that run in parallel, by colour (stripes of even and of odd
+    /// index): the levels' nodes are disjoint, so all of one colour run at once.
+    colours: [Vec<u32>; 2],
     /// Fill positions while bucketing (scratch).
     fill: Vec<usize>,
 }
@@ -216,16 +223,19 @@ impl Solver {
         let multilevel = grid.levels.len() > 1;
         let p = &self.points;
         self.stencils.resize(p.len(), Stencil::default());
-        self.stencils.par_iter_mut().with_min_len(4096).zip(p.x.par_iter()).zip(p.half_width.par_iter()).for_each(
-            |((s, x), &lp)| {
+        self.stencils
+            .par_iter_mut()
+            .with_min_len(POINT_CHUNK)
+            .zip(p.x.par_iter())
+            .zip(p.half_width.par_iter())
+            .for_each(|((s, x), &lp)| {
                 let k = if multilevel { grid.level_at(*x) } else { 0 };
                 let g = &grid.levels[k].shape;
                 let (fx, wx) = stencil(x.x, g.origin.x, g.h, lp);
                 let (fy, wy) = stencil(x.y, g.origin.y, g.h, lp);
                 let regular = !multilevel || Self::all_free(grid, k, [fx, fy]);
                 *s = Stencil { first: [fx, fy], wx, wy, level: k as u32, irregular: if regular { REGULAR } else { 0 } };
-            },
-        );
+            });
         // composite weights for the points at level interfaces: computed in parallel in chunks
         // of points, laid out in point order
         let irr = &mut self.irregular;
@@ -288,7 +298,13 @@ impl Solver {
                     n = if n > 1 { n - 1 } else { 1 };
                 }
                 // with fewer than four stripes in a periodic direction the level runs serially
-                st.levels.push((first, n, shape.periodic[1] && n < 4));
+                let serial = shape.periodic[1] && n < 4;
+                st.levels.push((first, n, serial));
+                if !serial {
+                    for (s, b) in (first..first + n).enumerate() {
+                        st.colours[s % 2].push(b as u32);
+                    }
+                }
                 first += n;
             }
         }
@@ -321,24 +337,25 @@ impl Solver {
         st.offsets = offsets;
     }
 
-    /// Calls `work(p)` for every point: level by level, the stripes of one colour in parallel,
-    /// then the other; then the points at level interfaces one by one. Within `work`, a point may
-    /// write to the nodes of its stencil.
+    /// Calls `work(p)` for every point: the stripes of one colour of every level in parallel,
+    /// then the other colour (levels too short to colour, one by one); then the points at level
+    /// interfaces one by one. Within `work`, a point may write to the nodes of its stencil (a
+    /// regular point's nodes are those of its own level, so levels never share a node, and each
+    /// node receives its contributions in the same order whatever the thread count).
     fn for_points_striped(stripes: &Stripes, irr: &Irregular, work: impl Fn(usize) + Sync) {
         use rayon::prelude::*;
         let bucket = |b: usize| &stripes.points[stripes.offsets[b]..stripes.offsets[b + 1]];
         for &(first, n, serial) in &stripes.levels {
             if serial {
                 (first..first + n).flat_map(bucket).for_each(|&p| work(p as usize));
-                continue;
             }
-            for colour in 0..2 {
-                (0..n).into_par_iter().filter(|s| s % 2 == colour).for_each(|s| {
-                    for &p in bucket(first + s) {
-                        work(p as usize);
-                    }
-                });
-            }
+        }
+        for colour in &stripes.colours {
+            colour.par_iter().for_each(|&b| {
+                for &p in bucket(b as usize) {
+                    work(p as usize);
+                }
+            });
         }
         for &p in &irr.points {
             work(p as usize);
@@ -525,7 +542,7 @@ impl Solver {
         let pts = &mut self.points;
         pts.stress
             .par_iter_mut()
-            .with_min_len(2048)
+            .with_min_len(POINT_CHUNK)
             .zip(pts.viscous_stress.par_iter_mut())
             .zip(pts.strain.par_iter_mut())
             .zip(pts.def_grad.par_iter_mut())
@@ -619,8 +636,12 @@ impl Solver {
             let v_old = &self.grid.velocity;
             let vn = &v_new;
             let pts = &mut self.points;
-            pts.v.par_iter_mut().with_min_len(2048).zip(pts.x.par_iter_mut()).zip(self.stencils.par_iter()).for_each(
-                |((v, x), s)| {
+            pts.v
+                .par_iter_mut()
+                .with_min_len(POINT_CHUNK)
+                .zip(pts.x.par_iter_mut())
+                .zip(self.stencils.par_iter())
+                .for_each(|((v, x), s)| {
                     let (mut dv, mut vg) = (Vec2::ZERO, Vec2::ZERO);
                     Self::for_nodes(levels, irr, s, |n, w, _| {
                         dv += (vn[n] - v_old[n]) * w;
@@ -628,8 +649,7 @@ impl Solver {
                     });
                     *v += dv;
                     *x += vg * dt;
-                },
-            );
+                });
         }
         match self.scheme {
             Scheme::Usf => {}

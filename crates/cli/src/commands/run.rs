@@ -415,6 +415,7 @@ pub fn run(a: RunArgs) -> Result<()> {
             "incommunicado_temperature_K",
             "continuum_kinetic_eV",
             "dislocations_detected",
+            "dislocations_in_md",
         ]);
     }
     let with_dd = fresh.coupling.as_ref().is_some_and(|c| c.dd.is_some());
@@ -582,6 +583,11 @@ pub fn run(a: RunArgs) -> Result<()> {
                 ))?;
             }
         }
+        if let Some(c) = model.coupling.as_mut() {
+            for (t, h) in c.dd_events.drain(..) {
+                log.line(&happening_line(t, h))?;
+            }
+        }
         if model.motion.stage_index() != stage {
             stage = model.motion.stage_index();
             log.line(&format!("t = {time:.3} ps: stage {stage} begins at depth {depth:.4} Å"))?;
@@ -597,7 +603,13 @@ pub fn run(a: RunArgs) -> Result<()> {
             thermo_row.extend([s as f64, time, temperature(&model.sys.atoms), pe, ke, pe + ke]);
             if let Some(c) = &model.coupling {
                 let (core, band) = c.zone_temperatures(&model.sys.atoms);
-                thermo_row.extend([core, band, c.solver.points.kinetic_energy(), c.detected as f64]);
+                thermo_row.extend([
+                    core,
+                    band,
+                    c.solver.points.kinetic_energy(),
+                    c.detected as f64,
+                    c.dislocations_in_md() as f64,
+                ]);
                 if let Some(dd) = &c.dd {
                     let count = |st| dd.set.list.iter().filter(|d| d.state == st).count() as f64;
                     thermo_row.extend([
@@ -682,6 +694,22 @@ pub fn run(a: RunArgs) -> Result<()> {
         super::print_out(&dir.display().to_string())?;
     }
     Ok(())
+}
+
+/// The log line of a discrete dislocation's exit or annihilation at time `t` (ps).
+fn happening_line(t: f64, h: nanoindent_dd::dynamics::Happening) -> String {
+    use nanoindent_dd::dynamics::Happening;
+    match h {
+        Happening::Exited { id, at } => {
+            format!(
+                "t = {t:.3} ps: discrete dislocation {id} exited through the surface at ({:.1}, {:.1}) Å",
+                at.x, at.y
+            )
+        }
+        Happening::Annihilated { ids: (a, b), at } => {
+            format!("t = {t:.3} ps: discrete dislocations {a} and {b} annihilated at ({:.1}, {:.1}) Å", at.x, at.y)
+        }
+    }
 }
 
 /// `dislocations.csv` in `dir`, with its header.
@@ -853,6 +881,11 @@ fn run_continuum(cfg: Config, out: Option<&Path>, resume: Option<&Path>) -> Resu
         let (depth, load) = model.step();
         mean.add(load.y);
         let time = s as f64 * dt;
+        if let Some(dd) = model.dd.as_mut() {
+            for h in dd.set.happened.drain(..) {
+                log.line(&happening_line(time, h))?;
+            }
+        }
         if s % every == 0 || s == steps {
             let load_nn = load.y * EV_PER_A_TO_NN;
             let mean_nn = mean.take() * EV_PER_A_TO_NN;
