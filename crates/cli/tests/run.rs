@@ -277,12 +277,13 @@ fn the_coupled_model_indents_like_pure_md() {
     }
     assert!(compared > 10, "{compared} depths compared");
     // the detection band stays silent while the crystal is elastic: no dislocation is reported
-    // before the first load drop (thermo.csv's last column counts them)
+    // before the first load drop (thermo.csv's column dislocations_detected counts them)
     let thermo = std::fs::read_to_string(coupled.join("thermo.csv")).unwrap();
-    assert!(thermo.lines().next().unwrap().ends_with(",dislocations_detected"));
+    let column = thermo.lines().next().unwrap().split(',').position(|h| h == "dislocations_detected").unwrap();
     for ((line, p), _) in thermo.lines().skip(1).zip(&a).zip(&b) {
         if p.0 < dc {
-            assert!(line.ends_with(",0"), "a dislocation reported at {} Å, before the drop: {line}", p.0);
+            let found = line.split(',').nth(column).unwrap();
+            assert_eq!(found, "0", "a dislocation reported at {} Å, before the drop: {line}", p.0);
         }
     }
     // the continuum is written beside the atoms

@@ -587,16 +587,16 @@ impl Solver {
         let mut v_new = std::mem::take(&mut self.v_new);
         v_new.clear();
         v_new.resize(n_nodes, Vec2::ZERO);
-        let gr = &self.grid;
-        for (n, vn) in v_new.iter_mut().enumerate() {
+        let (gr, node_damping) = (&self.grid, &self.node_damping);
+        v_new.par_iter_mut().enumerate().with_min_len(4096).for_each(|(n, vn)| {
             let m = gr.mass[n];
             if gr.fixed[n] {
                 *vn = gr.fixed_velocity[n];
             } else if m > cutoff {
-                let alpha = if self.node_damping.is_empty() { damping } else { self.node_damping[n] };
+                let alpha = if node_damping.is_empty() { damping } else { node_damping[n] };
                 *vn = gr.velocity[n] * (1.0 - alpha * dt) + gr.force[n] * (accel * dt / m);
             }
-        }
+        });
         self.contact(&mut v_new, dt);
         // grid to points: FLIP velocity, positions with the new nodal velocities
         if self.scheme == Scheme::Musl {

@@ -36,20 +36,25 @@ fn run(mut sys: MdSystem, comm: Option<Arc<dyn Comm>>, steps: usize) -> State {
     (a.x.clone(), a.v.clone(), a.f.clone(), a.energy.clone(), w, sys.potential_energy, sys.nlist.builds)
 }
 
+/// `run` on `size` processes played by threads, each with its own copy of the system: every
+/// process's result.
+fn on_processes(size: usize, periodic_y: bool, steps: usize) -> Vec<State> {
+    std::thread::scope(|s| {
+        let handles: Vec<_> = ThreadGroup::new(size)
+            .into_iter()
+            .map(|c| s.spawn(move || run(system(periodic_y), Some(Arc::new(c) as Arc<dyn Comm>), steps)))
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    })
+}
+
 #[test]
 fn two_and_three_processes_give_the_bits_of_one() {
     for periodic_y in [false, true] {
         let serial = run(system(periodic_y), None, 250);
         assert!(serial.6 > 1, "the test must cross neighbour-list rebuilds");
         for size in [2, 3] {
-            let group = ThreadGroup::new(size);
-            let results: Vec<State> = std::thread::scope(|s| {
-                let handles: Vec<_> = group
-                    .into_iter()
-                    .map(|c| s.spawn(move || run(system(periodic_y), Some(Arc::new(c) as Arc<dyn Comm>), 250)))
-                    .collect();
-                handles.into_iter().map(|h| h.join().unwrap()).collect()
-            });
+            let results = on_processes(size, periodic_y, 250);
             for (rank, r) in results.iter().enumerate() {
                 let what = format!("periodic_y {periodic_y}, {size} processes, rank {rank}");
                 assert_eq!(r.5.to_bits(), serial.5.to_bits(), "{what}: energy");
@@ -64,14 +69,7 @@ fn two_and_three_processes_give_the_bits_of_one() {
 fn a_share_without_atoms_still_takes_part() {
     // more processes than stripes with atoms: the extra ones own nothing and still exchange
     let serial = run(system(false), None, 20);
-    let group = ThreadGroup::new(40);
-    let results: Vec<State> = std::thread::scope(|s| {
-        let handles: Vec<_> = group
-            .into_iter()
-            .map(|c| s.spawn(move || run(system(false), Some(Arc::new(c) as Arc<dyn Comm>), 20)))
-            .collect();
-        handles.into_iter().map(|h| h.join().unwrap()).collect()
-    });
+    let results = on_processes(40, false, 20);
     for r in &results {
         assert!(r.0 == serial.0 && r.2 == serial.2 && r.5.to_bits() == serial.5.to_bits());
     }

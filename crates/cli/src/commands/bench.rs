@@ -235,8 +235,6 @@ pub fn run(b: Bench) -> Result<()> {
         "energy_drift_eV_per_atom": (e1 - e0) / n as f64,
         "potential": a.potential,
     });
-    if comm.rank() == 0 {
-        super::print_out(&serde_json::to_string(&out)?)?;
-    }
+    super::print_out(&serde_json::to_string(&out)?)?;
     Ok(())
 }

@@ -11,6 +11,10 @@ pub mod run;
 /// head`) is not an error: the rest of the output is simply not wanted.
 pub fn print_out(text: &str) -> anyhow::Result<()> {
     use std::io::Write;
+    // (once per run: by rank 0 of several MPI processes)
+    if !crate::processes::writes_output() {
+        return Ok(());
+    }
     let mut out = std::io::stdout().lock();
     match writeln!(out, "{text}").and_then(|_| out.flush()) {
         Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),

@@ -690,9 +690,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     if tty && lead {
         eprintln!("done: max load {max_load:.2} nN at {depth_at_max:.2} Å; {drop_text}; results in {}", dir.display());
     }
-    if lead {
-        super::print_out(&dir.display().to_string())?;
-    }
+    super::print_out(&dir.display().to_string())?;
     Ok(())
 }
 
@@ -955,8 +953,6 @@ fn run_continuum(cfg: Config, out: Option<&Path>, resume: Option<&Path>) -> Resu
         "done: max load {max_load:.2} nN at {depth_at_max:.2} Å; wall {:.1} s",
         wall.elapsed().as_secs_f64()
     ))?;
-    if comm.rank() == 0 {
-        super::print_out(&dir.display().to_string())?;
-    }
+    super::print_out(&dir.display().to_string())?;
     Ok(())
 }
