@@ -609,11 +609,27 @@ impl Coupling {
         let medium = dd.set.medium;
         let from = f.centroid;
         self.take_up_jump(atoms, |p| medium.displacement(to, e, b_e, p) - medium.displacement(from, e, b_e, p));
-        let dd = self.dd.as_mut()?;
-        let id = dd.set.add(to, slip, sign, cut, self.time_ps);
+        let id = self.dd.as_mut()?.set.add(to, slip, sign, cut, self.time_ps);
         self.ramping.push((id, self.time_ps));
         self.passed += 1;
         Some(to)
+    }
+
+    /// True if the line from `x` along `dir` reaches the free surface without meeting the ring
+    /// of inner-zone nodes (the continuum's inner boundary).
+    fn reaches_the_surface_inside(&self, x: Vec2, dir: Vec2) -> bool {
+        let (h, z) = (self.solver.grid.finest_h(), &self.zones);
+        let ring = z.outer_a + z.incommunicado_a + z.inner_a;
+        let mut ahead = x;
+        loop {
+            ahead += dir * (0.5 * h);
+            if ahead.y >= z.hi.y {
+                return true;
+            }
+            if z.depth(ahead) < ring {
+                return false;
+            }
+        }
     }
 
     /// Gives every mobile atom the displacement `jump` (a function of the workpiece-frame
@@ -679,24 +695,13 @@ impl Coupling {
             // dislocation with a net Burgers vector inside the ring of inner-zone nodes whose cut
             // crossed that ring again (a 0° plane, or one that leaves through the far side)
             // would make the continuum jump by b there — it stays held
-            let mut ahead = to;
-            let ring = self.zones.outer_a + self.zones.incommunicado_a + self.zones.inner_a;
-            loop {
-                ahead += e * (0.5 * h);
-                if ahead.y >= self.zones.hi.y {
-                    break;
-                }
-                if self.zones.depth(ahead) < ring {
-                    ok = false;
-                    break;
-                }
-            }
-            if !ok {
+            if !ok || !self.reaches_the_surface_inside(to, e) {
                 continue;
             }
             // Δu = u(x − x_new) − u(x − x_old): the plane between the two cores slips (the
             // difference does not depend on the cut convention, both cores being on one line)
             let from = d.x;
+            let dd = self.dd.as_ref().expect("discrete dislocations");
             let (medium, b_e) = (dd.set.medium, d.sign * dd.set.burgers_a * s.dot(e));
             self.take_up_jump(atoms, |p| medium.displacement(to, e, b_e, p) - medium.displacement(from, e, b_e, p));
             self.leaving.push((d, self.time_ps));
