@@ -23,6 +23,8 @@ pub struct StripeShare {
     pub before: Option<usize>,
     /// The list build this share was made for ([`NeighborList::builds`]).
     pub builds: u64,
+    /// Atoms of that list.
+    pub atoms: usize,
 }
 
 impl StripeShare {
@@ -40,7 +42,15 @@ impl StripeShare {
             .collect();
         let own = stripe_bounds[rank]..stripe_bounds[rank + 1];
         let before = if own.is_empty() { None } else { nl.stripe_before(own.start).filter(|s| !own.contains(s)) };
-        StripeShare { rank, stripe_bounds, before, builds: nl.builds }
+        StripeShare { rank, stripe_bounds, before, builds: nl.builds, atoms: n_atoms }
+    }
+
+    /// True if this share was made for `nl` as it is now, among `size` processes.
+    pub fn fits(&self, nl: &NeighborList, size: usize) -> bool {
+        self.builds == nl.builds
+            && self.atoms == nl.stripe_atoms().len()
+            && self.stripe_bounds.len() == size + 1
+            && self.stripe_bounds.last() == Some(&nl.stripe_count())
     }
 
     /// The stripes rank `r` owns.

@@ -148,7 +148,7 @@ impl EamForces {
         let comm = self.comm.clone().filter(|c| c.size() > 1);
         let mut share = self.share.take().unwrap_or_default();
         if let Some(c) = &comm
-            && (share.builds != nl.builds || share.stripe_bounds.len() != c.size() + 1)
+            && !share.fits(nl, c.size())
         {
             share = StripeShare::new(nl, c.rank(), c.size());
         }
