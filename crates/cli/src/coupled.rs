@@ -984,14 +984,19 @@ mod passing_tests {
     use super::*;
     use nanoindent_coupling::detection::slip_direction;
 
-    #[test]
-    fn a_dislocation_at_the_band_is_passed_into_the_continuum_once() {
-        // 40 nm × 25 nm, free sides, MD region 13.3 nm × 10 nm (wide enough for a band inside its
-        // zones), discrete dislocations on, no sources
+    /// A relaxed 40 nm × 25 nm model with free sides, an MD region of 13.3 nm × 10 nm (wide enough
+    /// for a band inside its zones), and discrete dislocations on (no sources).
+    fn three_scale_model() -> MdModel {
         let text = "method = \"coupled\"\n[workpiece]\nwidth_nm = 40.0\nheight_nm = 25.0\nsides = \"free\"\n[md]\nregion_width_nm = 13.3\nregion_height_nm = 10.0\n[gimp]\nlevels = 3\n[dislocations]\n[run]\nduration_ps = 1.0\n";
         let cfg = Config::parse("test", text, &[]).unwrap();
         let (mut model, _) = build(&cfg).unwrap();
         model.prepare(&cfg).unwrap();
+        model
+    }
+
+    #[test]
+    fn a_dislocation_at_the_band_is_passed_into_the_continuum_once() {
+        let mut model = three_scale_model();
         let c = model.coupling.as_mut().unwrap();
         // an edge dislocation on the 60° system that has glided down-left from the surface to just
         // past the band's left strip: the cut (its slipped plane) runs from the core up to the
@@ -1033,10 +1038,7 @@ mod passing_tests {
 
     #[test]
     fn after_passing_the_old_site_is_crystal_again() {
-        let text = "method = \"coupled\"\n[workpiece]\nwidth_nm = 40.0\nheight_nm = 25.0\nsides = \"free\"\n[md]\nregion_width_nm = 13.3\nregion_height_nm = 10.0\n[gimp]\nlevels = 3\n[dislocations]\n[run]\nduration_ps = 1.0\n";
-        let cfg = Config::parse("test", text, &[]).unwrap();
-        let (mut model, _) = build(&cfg).unwrap();
-        model.prepare(&cfg).unwrap();
+        let mut model = three_scale_model();
         let r0 = model.lattice.r0_a;
         let c = model.coupling.as_mut().unwrap();
         let offset = c.offset;
@@ -1160,10 +1162,7 @@ mod passing_tests {
 
     #[test]
     fn a_discrete_dislocation_driven_into_the_md_region_returns_to_the_atoms_and_the_band_finds_it() {
-        let text = "method = \"coupled\"\n[workpiece]\nwidth_nm = 40.0\nheight_nm = 25.0\nsides = \"free\"\n[md]\nregion_width_nm = 13.3\nregion_height_nm = 10.0\n[gimp]\nlevels = 3\n[dislocations]\n[run]\nduration_ps = 1.0\n";
-        let cfg = Config::parse("test", text, &[]).unwrap();
-        let (mut model, _) = build(&cfg).unwrap();
-        model.prepare(&cfg).unwrap();
+        let mut model = three_scale_model();
         let r0 = model.lattice.r0_a;
         let c = model.coupling.as_mut().unwrap();
         let h = c.solver.grid.finest_h();

@@ -98,6 +98,9 @@ mod with_mpi {
         world: SimpleCommunicator,
         rank: usize,
         size: usize,
+        /// Counts and displacements of the last gather, in MPI's integers (kept: no
+        /// allocation per call).
+        partition: std::sync::Mutex<(Vec<i32>, Vec<i32>)>,
     }
 
     // SAFETY: MPI runs at MPI_THREAD_SERIALIZED (checked in `start`) and the time loop makes its
@@ -120,9 +123,13 @@ mod with_mpi {
             self.size
         }
         fn all_gather(&self, local: &[f64], counts: &[usize], out: &mut [f64]) {
-            let c: Vec<i32> = counts.iter().map(|&n| n as i32).collect();
-            let d: Vec<i32> = counts.iter().scan(0i32, |at, &n| Some(std::mem::replace(at, *at + n as i32))).collect();
-            let mut part = PartitionMut::new(out, c, d);
+            let mut p = self.partition.lock().expect("gather partition");
+            let (c, d) = &mut *p;
+            c.clear();
+            c.extend(counts.iter().map(|&n| n as i32));
+            d.clear();
+            d.extend(counts.iter().scan(0i32, |at, &n| Some(std::mem::replace(at, *at + n as i32))));
+            let mut part = PartitionMut::new(out, &c[..], &d[..]);
             self.world.all_gather_varcount_into(local, &mut part);
         }
         fn any(&self, flag: bool) -> bool {
@@ -140,7 +147,8 @@ mod with_mpi {
         }
         let world = universe.world();
         let (rank, size) = (world.rank() as usize, world.size() as usize);
-        let _ = COMM.set(Arc::new(World { world, rank, size }));
+        let partition = std::sync::Mutex::new((Vec::new(), Vec::new()));
+        let _ = COMM.set(Arc::new(World { world, rank, size, partition }));
         Ok(Some(MpiGuard { _universe: universe }))
     }
 

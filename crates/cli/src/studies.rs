@@ -626,22 +626,17 @@ pub fn all() -> Vec<Study> {
         claims: fig13_claims,
         notes: "Pure MD, no thermostat, 300 K start with 5 ps of equilibration. The same in quick mode.",
     });
-    let temps = [0, 100, 200, 300];
+    // (Fig. 15 shows the last frames of Fig. 14's runs)
+    let fig14_runs: Vec<RunSpec> = [0, 100, 200, 300]
+        .iter()
+        .map(|t| {
+            run(&format!("fig14_T{t}"), &format!("fig14_wedge_T{t}K.toml"), &format!("{t} K"), &[], q(36.0, 1.2, false))
+        })
+        .collect();
     v.push(Study {
         id: "fig14",
         title: "Fig. 14 — wedge load–depth at four temperatures (36 m/s)",
-        runs: temps
-            .iter()
-            .map(|t| {
-                run(
-                    &format!("fig14_T{t}"),
-                    &format!("fig14_wedge_T{t}K.toml"),
-                    &format!("{t} K"),
-                    &[],
-                    q(36.0, 1.2, false),
-                )
-            })
-            .collect(),
+        runs: fig14_runs.clone(),
         plots: vec![(PlotKind::LoadDepth, "Fig. 14: wedge at 0, 100, 200, 300 K".into(), vec![0, 1, 2, 3])],
         snapshots: false,
         claims: fig14_claims,
@@ -650,18 +645,7 @@ pub fn all() -> Vec<Study> {
     v.push(Study {
         id: "fig15",
         title: "Fig. 15 — slip patterns at four temperatures (the last frames of Fig. 14's runs)",
-        runs: temps
-            .iter()
-            .map(|t| {
-                run(
-                    &format!("fig14_T{t}"),
-                    &format!("fig14_wedge_T{t}K.toml"),
-                    &format!("{t} K"),
-                    &[],
-                    q(36.0, 1.2, false),
-                )
-            })
-            .collect(),
+        runs: fig14_runs,
         plots: vec![],
         snapshots: true,
         claims: fig15_claims,
