@@ -307,6 +307,23 @@ pub struct Coupling {
     /// been held at its border this long, ps (0: never, they stay held; experimental).
     #[serde(default = "default_return_after_held", rename = "return_after_held_ps")]
     pub return_after_held_ps: f64,
+    /// How a dislocation found by the band is passed into the continuum.
+    #[serde(default)]
+    pub passing: Passing,
+}
+
+/// `coupling.passing`: how the atoms and the continuum take up a dislocation passed from the
+/// atoms into the continuum.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Passing {
+    /// In one step: every atom, the driven ones too, takes the displacement jump of the core's
+    /// move; the continuum's material points give up the old core's analytic field and its
+    /// fixed boundary takes note; the discrete dislocation's ũ is present at once.
+    AtOnce,
+    /// The free atoms jump; the continuum takes up the jump and the new ũ over 0.5 ps.
+    #[default]
+    Ramped,
 }
 
 fn default_detection_every() -> u64 {
@@ -340,6 +357,7 @@ impl Default for Coupling {
             detection_every_steps: default_detection_every(),
             detection_tolerance: default_detection_tolerance(),
             return_after_held_ps: default_return_after_held(),
+            passing: Passing::default(),
         }
     }
 }

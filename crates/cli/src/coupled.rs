@@ -16,6 +16,11 @@
 //! damping of the difference between the two descriptions only (the smooth motion they share
 //! does not feel it), without which the exchange feeds grid-scale modes that grow (a coupled
 //! block at rest heats up within 10 ps). The indenter acts on the atoms.
+//!
+//! With discrete dislocations, the detection band passes the dislocations it finds into the
+//! continuum (`Coupling::check_and_pass`) and those held at the border while driven in come back
+//! (`Coupling::return_held`), either ramped over [`PASS_RAMP_PS`] or at once
+//! (`coupling.passing`).
 
 use crate::config::{Config, Method, Sides};
 use crate::model::{Derived, MdModel};
@@ -142,6 +147,11 @@ pub struct Coupling {
     pub return_after_ps: f64,
     /// Dislocations handed back from the continuum to the atoms so far.
     pub returned: usize,
+    /// Pass and return dislocations in one step (`coupling.passing = "at_once"`: every atom,
+    /// the driven ones too, takes the jump, the material points give up or take over the core's
+    /// field, the discrete dislocation's ũ appears or leaves at once) instead of ramping the
+    /// continuum's take-up over [`PASS_RAMP_PS`].
+    pub instant_passing: bool,
     /// ũ at the driven and incommunicado atoms at the last continuum step, Å, and its rate
     /// over the current one, Å/ps.
     tilde_drive: Vec<Vec2>,
@@ -336,6 +346,7 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
         returning: Vec::new(),
         return_after_ps: c.return_after_held_ps,
         returned: 0,
+        instant_passing: c.passing == crate::config::Passing::AtOnce,
         tilde_drive: Vec::new(),
         tilde_rate: Vec::new(),
         scratch_u: Vec::new(),
@@ -608,11 +619,98 @@ impl Coupling {
         let b_e = sign * dd.set.burgers_a * s.dot(e);
         let medium = dd.set.medium;
         let from = f.centroid;
+        if self.instant_passing {
+            self.pass_at_once(atoms, &medium, (from, to), e, b_e);
+            let id = self.dd.as_mut()?.set.add(to, slip, sign, cut, self.time_ps);
+            self.count_new_tilde(atoms, id);
+            self.passed += 1;
+            return Some(to);
+        }
         self.take_up_jump(atoms, |p| medium.displacement(to, e, b_e, p) - medium.displacement(from, e, b_e, p));
         let id = self.dd.as_mut()?.set.add(to, slip, sign, cut, self.time_ps);
         self.ramping.push((id, self.time_ps));
         self.passed += 1;
         Some(to)
+    }
+
+    /// The atoms' and the continuum's side of passing in one step (`coupling.passing =
+    /// "at_once"`): every atom, the driven ones too, gets the displacement jump of moving the
+    /// core from `from` to `to` (Burgers vector `b_e` `e`, cuts along −e); the material points
+    /// give up the old core's infinite-medium field (moved, strained and stressed back by it),
+    /// which the continuum carried as an elastic field, and the superposition's fixed boundary
+    /// takes note that û there moved with them. The caller then adds the discrete dislocation
+    /// and calls `count_new_tilde`, so that its ũ counts as present from the start.
+    fn pass_at_once(
+        &mut self,
+        atoms: &mut Atoms,
+        medium: &nanoindent_dd::Isotropic,
+        (from, to): (Vec2, Vec2),
+        e: Vec2,
+        b_e: f64,
+    ) {
+        let old = |p: Vec2| medium.displacement(from, e, b_e, p);
+        self.jump_atoms(atoms, |p| medium.displacement(to, e, b_e, p) - old(p), true);
+        add_field(&mut self.solver, |x| -old(x), |x| medium.stress(from, e, -b_e, x));
+        if let Some(dd) = self.dd.as_mut() {
+            dd.superposition.shift_fixed(&self.solver, |x| -old(x));
+        }
+    }
+
+    /// Returning in one step (`coupling.passing = "at_once"`), the reverse of `pass_at_once`:
+    /// every atom gets the jump of moving the core of `d` from `from` (in the continuum) to `to`
+    /// (in the atoms) along e; the material points, the fixed boundary's record and the
+    /// handshake's ũ bookkeeping take over its field: the points are moved by ũ of `d` plus that
+    /// jump (continuous across the ring, as the slipped part of its plane lies ahead of it) and
+    /// take the stress and strain of a dislocation at `to`, and its ũ leaves the inner-zone
+    /// nodes' and the driven atoms' records. The caller marks it as in the atoms.
+    fn return_at_once(
+        &mut self,
+        atoms: &mut Atoms,
+        d: &nanoindent_dd::Dislocation,
+        medium: &nanoindent_dd::Isotropic,
+        (from, to): (Vec2, Vec2),
+        e: Vec2,
+        b_e: f64,
+    ) {
+        let jump = |p: Vec2| medium.displacement(to, e, b_e, p) - medium.displacement(from, e, b_e, p);
+        self.jump_atoms(atoms, jump, true);
+        let Some(dd) = self.dd.as_ref() else { return };
+        let set = &dd.set;
+        let g = &self.solver.grid;
+        if self.tilde_inner.len() == self.inner_nodes.len() {
+            for (u, &n) in self.tilde_inner.iter_mut().zip(&self.inner_nodes) {
+                *u -= set.displacement_of(d, g.node_position(n));
+            }
+        }
+        if self.tilde_drive.len() == self.outer.len() + self.band.len() {
+            for (u, &k) in self.tilde_drive.iter_mut().zip(self.outer.iter().chain(&self.band)) {
+                *u -= set.displacement_of(d, atoms.x[k] + self.offset);
+            }
+        }
+        let taken = |p: Vec2| set.displacement_of(d, p) + jump(p);
+        add_field(&mut self.solver, taken, |x| medium.stress(to, e, b_e, x));
+        if let Some(crate::continuum::DdModel { set, superposition, .. }) = self.dd.as_mut() {
+            superposition.shift_fixed(&self.solver, |x| set.displacement_of(d, x) + jump(x));
+        }
+    }
+
+    /// Counts the ũ of the discrete dislocation `id`, just added, as present at the last
+    /// continuum step (at the inner-zone nodes and the driven and incommunicado atoms), so that
+    /// the handshake does not take its appearance for motion.
+    fn count_new_tilde(&mut self, atoms: &Atoms, id: u64) {
+        let Some(dd) = self.dd.as_ref() else { return };
+        let Some(d) = dd.set.list.iter().find(|d| d.id == id) else { return };
+        let g = &self.solver.grid;
+        if self.tilde_inner.len() == self.inner_nodes.len() {
+            for (u, &n) in self.tilde_inner.iter_mut().zip(&self.inner_nodes) {
+                *u += dd.set.displacement_of(d, g.node_position(n));
+            }
+        }
+        if self.tilde_drive.len() == self.outer.len() + self.band.len() {
+            for (u, &k) in self.tilde_drive.iter_mut().zip(self.outer.iter().chain(&self.band)) {
+                *u += dd.set.displacement_of(d, atoms.x[k] + self.offset);
+            }
+        }
     }
 
     /// True if the line from `x` along `dir` reaches the free surface without meeting the ring
@@ -637,23 +735,30 @@ impl Coupling {
     /// for the continuum to take up gradually (`pending`). The driven atoms are the fixed ones:
     /// they follow ũ through the continuum step.
     fn take_up_jump(&mut self, atoms: &mut Atoms, jump: impl Fn(Vec2) -> Vec2) {
+        // (the continuum takes it up through `pending`)
+        self.jump_atoms(atoms, &jump, false);
+        if self.pending.len() != self.inner_nodes.len() {
+            self.pending = vec![Vec2::ZERO; self.inner_nodes.len()];
+        }
+        for (&n, p) in self.inner_nodes.iter().zip(self.pending.iter_mut()) {
+            *p += jump(self.solver.grid.node_position(n));
+        }
+    }
+
+    /// Gives the mobile atoms (and the driven ones too if `driven`) the displacement `jump` (a
+    /// function of the workpiece-frame position, Å), which is not motion: the positions the
+    /// continuum's inner boundary is fed from move with them.
+    fn jump_atoms(&mut self, atoms: &mut Atoms, jump: impl Fn(Vec2) -> Vec2, driven: bool) {
         for k in 0..atoms.len() {
-            if !atoms.fixed[k] {
+            if driven || !atoms.fixed[k] {
                 let u = jump(atoms.x[k] + self.offset);
                 atoms.x[k] += u;
-                // the jump is not motion: the continuum takes it up through `pending`
                 for snapshot in self.history.iter_mut() {
                     if let Some(h) = snapshot.get_mut(k) {
                         *h += u;
                     }
                 }
             }
-        }
-        if self.pending.len() != self.inner_nodes.len() {
-            self.pending = vec![Vec2::ZERO; self.inner_nodes.len()];
-        }
-        for (&n, p) in self.inner_nodes.iter().zip(self.pending.iter_mut()) {
-            *p += jump(self.solver.grid.node_position(n));
         }
     }
 
@@ -703,8 +808,17 @@ impl Coupling {
             let from = d.x;
             let dd = self.dd.as_ref().expect("discrete dislocations");
             let (medium, b_e) = (dd.set.medium, d.sign * dd.set.burgers_a * s.dot(e));
-            self.take_up_jump(atoms, |p| medium.displacement(to, e, b_e, p) - medium.displacement(from, e, b_e, p));
-            self.leaving.push((d, self.time_ps));
+            if self.instant_passing {
+                // its slipped part must lie ahead of it, in the MD region (where it came from),
+                // for the continuum to carry its field without a jump
+                if d.cut * s.dot(e) >= 0.0 {
+                    continue;
+                }
+                self.return_at_once(atoms, &d, &medium, (from, to), e, b_e);
+            } else {
+                self.take_up_jump(atoms, |p| medium.displacement(to, e, b_e, p) - medium.displacement(from, e, b_e, p));
+                self.leaving.push((d, self.time_ps));
+            }
             let dd = self.dd.as_mut().expect("discrete dislocations");
             let m = &mut dd.set.list[k];
             m.state = nanoindent_dd::State::Md;
@@ -789,6 +903,33 @@ impl Coupling {
         let mobile_sum: f64 = (0..atoms.len()).filter(|&k| !atoms.fixed[k]).map(|k| atoms.v[k].length_squared()).sum();
         let core_n = atoms.mobile_count() - self.band.len();
         (t_of(mobile_sum - band_sum, core_n), t_of(band_sum, self.band.len()))
+    }
+}
+
+/// Adds an elastic field to the material points of `solver`: each point is moved by
+/// `displacement` (Å) at its position and takes `stress` there (eV/Å²) and the strain of it (the
+/// deformation gradient takes the strain, a small rotation is left out).
+pub fn add_field(
+    solver: &mut Solver,
+    displacement: impl Fn(Vec2) -> Vec2,
+    stress: impl Fn(Vec2) -> nanoindent_core::Sym2,
+) {
+    let mat = solver.material;
+    let det = mat.c11 * mat.c11 - mat.c12 * mat.c12;
+    let p = &mut solver.points;
+    for k in 0..p.len() {
+        let x = p.x[k];
+        let sigma = stress(x);
+        let eps = nanoindent_core::Sym2::new(
+            (mat.c11 * sigma.xx - mat.c12 * sigma.yy) / det,
+            (mat.c11 * sigma.yy - mat.c12 * sigma.xx) / det,
+            sigma.xy / (2.0 * mat.c66),
+        );
+        p.x[k] += displacement(x);
+        p.stress[k] += sigma;
+        p.strain[k] += eps;
+        p.def_grad[k] += eps.to_mat2();
+        p.area[k] = p.def_grad[k].determinant() * p.area0[k];
     }
 }
 
@@ -982,13 +1123,16 @@ mod tests {
 #[cfg(test)]
 mod passing_tests {
     use super::*;
+    use nanoindent_core::{Mat2, Sym2};
     use nanoindent_coupling::detection::slip_direction;
+
+    /// The configuration of `three_scale_model`.
+    const THREE_SCALE: &str = "method = \"coupled\"\n[workpiece]\nwidth_nm = 40.0\nheight_nm = 25.0\nsides = \"free\"\n[md]\nregion_width_nm = 13.3\nregion_height_nm = 10.0\n[gimp]\nlevels = 3\n[dislocations]\n[run]\nduration_ps = 1.0\n";
 
     /// A relaxed 40 nm × 25 nm model with free sides, an MD region of 13.3 nm × 10 nm (wide enough
     /// for a band inside its zones), and discrete dislocations on (no sources).
     fn three_scale_model() -> MdModel {
-        let text = "method = \"coupled\"\n[workpiece]\nwidth_nm = 40.0\nheight_nm = 25.0\nsides = \"free\"\n[md]\nregion_width_nm = 13.3\nregion_height_nm = 10.0\n[gimp]\nlevels = 3\n[dislocations]\n[run]\nduration_ps = 1.0\n";
-        let cfg = Config::parse("test", text, &[]).unwrap();
+        let cfg = Config::parse("test", THREE_SCALE, &[]).unwrap();
         let (mut model, _) = build(&cfg).unwrap();
         model.prepare(&cfg).unwrap();
         model
@@ -1160,11 +1304,306 @@ mod passing_tests {
         assert!(speeds.iter().all(|v| *v < 0.0) && speeds[speeds.len() - 1] < speeds[0], "{speeds:?}");
     }
 
+    /// The strain of a uniaxial stress σxx = `sxx` (σyy = σxy = 0, so that the top surface is
+    /// free) in the continuum's material.
+    fn uniaxial(mat: &nanoindent_gimp::LinearElastic, sxx: f64) -> Sym2 {
+        let exx = sxx / (mat.c11 - mat.c12 * mat.c12 / mat.c11);
+        Sym2::new(exx, -mat.c12 / mat.c11 * exx, 0.0)
+    }
+
+    /// Strains the material points of `solver` uniformly by `eps` about `about` (Å): displaced
+    /// by eps·(x − about), with the strain, deformation gradient, area and (linear elastic)
+    /// stress of it.
+    fn strain_points(solver: &mut Solver, eps: Sym2, about: Vec2) {
+        assert!(solver.hyperelastic.is_none(), "the test strains a linear elastic continuum");
+        let sigma = solver.material.stress_increment(eps);
+        let f = Mat2::IDENTITY + eps.to_mat2();
+        let p = &mut solver.points;
+        for k in 0..p.len() {
+            let u = eps.dot(p.x[k] - about);
+            p.x[k] += u;
+            p.strain[k] = eps;
+            p.def_grad[k] = f;
+            p.area[k] = f.determinant() * p.area0[k];
+            p.stress[k] = sigma;
+        }
+    }
+
+    /// Holds the workpiece's sides (the grid nodes on its side edges fixed, as its bottom is)
+    /// and remakes the discrete dislocations' boundary data for a body free on top only;
+    /// `not_boundary` are fixed nodes that are no boundary of the body (a coupled model's
+    /// inner-zone nodes, prescribed from the atoms).
+    fn hold_sides(solver: &mut Solver, dd: &mut crate::continuum::DdModel, not_boundary: &[usize]) {
+        let (lo, hi) = (dd.body.lo, dd.body.hi);
+        let g = &mut solver.grid;
+        not_boundary.iter().for_each(|&n| g.fixed[n] = false);
+        g.fix_where(|x| x.x <= lo.x + 1e-9 || x.x >= hi.x - 1e-9);
+        let top = nanoindent_gimp::points::SURFACE_TOP;
+        dd.superposition = nanoindent_coupling::superposition::Superposition::new(solver, top);
+        dd.body.free = [false, false, false, true];
+        not_boundary.iter().for_each(|&n| solver.grid.fixed[n] = true);
+    }
+
+    /// Inserts an edge dislocation of Burgers vector `b_e` `e` (Å) with its core at `core`
+    /// (workpiece frame, Å) into the atoms of `model` and into its continuum, as it would be
+    /// after gliding there: the atoms and the material points take its displacement field, the
+    /// points its strain and stress as well (the continuum carries the field of a dislocation
+    /// in the atoms as an elastic field).
+    fn insert_edge(model: &mut MdModel, core: Vec2, e: Vec2, b_e: f64) {
+        let c = model.coupling.as_mut().unwrap();
+        let (offset, medium) = (c.offset, c.dd.as_ref().unwrap().set.medium);
+        for x in model.sys.atoms.x.iter_mut() {
+            *x += medium.displacement(core, e, b_e, *x + offset);
+        }
+        add_field(&mut c.solver, |x| medium.displacement(core, e, b_e, x), |x| medium.stress(core, e, b_e, x));
+    }
+
+    /// What `shear_loaded_passing` measured.
+    struct ShearLoaded {
+        /// When the band found the dislocation, ps.
+        t_found: f64,
+        /// The discrete dislocation as it was made.
+        passed: nanoindent_dd::Dislocation,
+        /// Per continuum step after passing: glide along e since passing (Å) and glide force
+        /// over b τ, in the coupled model and in the continuum alone.
+        coupled: Vec<(f64, f64)>,
+        alone: Vec<(f64, f64)>,
+        /// Glide speed of the drag law at the applied load, Å/ps; the continuum step, ps.
+        v_drag: f64,
+        dt_ps: f64,
+        /// Largest temperature of the MD region (K) and kinetic energy of the continuum (eV)
+        /// after passing.
+        hottest_k: f64,
+        most_kinetic_ev: f64,
+    }
+
+    /// The 40 nm × 25 nm three-scale model (no indenter, sides held) under a uniaxial stress
+    /// whose resolved shear stress on the 60° system is 500 MPa, with an edge dislocation of
+    /// b = +r0 s on it inserted (into the atoms and the continuum's field) at mid-height, `inside_a`
+    /// in x inside the band's left strip: the load drives it down and left along e = −s, out of
+    /// the MD region. Runs until the band has found and passed it (at most 20 ps), then 5 ps
+    /// more, beside the continuum alone under the same load with a discrete dislocation made
+    /// where the passed one starts.
+    fn shear_loaded_passing(inside_a: f64, passing: crate::config::Passing) -> ShearLoaded {
+        let cfg = Config::parse("test", THREE_SCALE, &[]).unwrap();
+        let (mut model, _) = build(&cfg).unwrap();
+        model.prepare(&cfg).unwrap();
+        model.shape = None;
+        let r0 = model.lattice.r0_a;
+        let (s, m, e) = (slip_direction(1), slip_direction(1).perp(), -slip_direction(1));
+        // the load, as a uniform strain of every atom and point (held by the fixed bottom and
+        // sides, the strained state is at rest)
+        let c = model.coupling.as_mut().unwrap();
+        c.instant_passing = passing == crate::config::Passing::AtOnce;
+        let dd = c.dd.as_mut().unwrap();
+        let tau = 500e-3 / nanoindent_core::units::EV_PER_A3_TO_GPA * dd.mobility.thickness_a;
+        let sxx = -tau / dd.set.resolved(Sym2::new(1.0, 0.0, 0.0), 1);
+        let eps = uniaxial(&c.solver.material, sxx);
+        let about = Vec2::new(0.5 * (dd.body.lo.x + dd.body.hi.x), dd.body.lo.y);
+        let v_drag = dd.mobility.velocity(tau * r0);
+        hold_sides(&mut c.solver, dd, &c.inner_nodes);
+        strain_points(&mut c.solver, eps, about);
+        let offset = c.offset;
+        for x in model.sys.atoms.x.iter_mut() {
+            *x += eps.dot(*x + offset - about);
+        }
+        // the dislocation, on the mid-line between two rows of atoms
+        let c = model.coupling.as_ref().unwrap();
+        let d = 0.75f64.sqrt() * r0;
+        let ring = c.zones.outer_a + c.zones.incommunicado_a + c.zones.inner_a;
+        let x_core = c.zones.lo.x + ring + 3.5 * r0 + inside_a;
+        let y_mid = 0.5 * (c.zones.lo.y + c.zones.hi.y);
+        let a = &model.sys.atoms;
+        let row = (0..a.len())
+            .map(|k| a.x[k] + offset)
+            .min_by(|p, q| {
+                (*p - Vec2::new(x_core, y_mid)).length().total_cmp(&(*q - Vec2::new(x_core, y_mid)).length())
+            })
+            .unwrap()
+            .dot(m);
+        let mid = row + 0.5 * d;
+        let core = m * mid + s * ((x_core - m.x * mid) / s.x);
+        insert_edge(&mut model, core, e, r0 * s.dot(e));
+        // the atoms carry it to the band, which finds it and passes it on
+        let mut contact = nanoindent_md::contact::ForceContact::new(model.sys.atoms.len());
+        let mut step = |model: &mut MdModel| {
+            crate::indent::step(model, &mut contact).unwrap();
+            let c = model.coupling.as_mut().unwrap();
+            if model.sys.step.is_multiple_of(c.detection_every) {
+                c.check_and_pass(&mut model.sys.atoms)
+            } else {
+                Vec::new()
+            }
+        };
+        let mut events = Vec::new();
+        while events.is_empty() && model.sys.step < 10_000 {
+            events = step(&mut model);
+        }
+        let t_found = model.sys.step as f64 * model.sys.dt_ps;
+        assert_eq!(events.len(), 1, "{events:?} after {t_found} ps");
+        let (found, to) = events[0];
+        assert_eq!(found.slip, 1, "{found:?}");
+        assert!(to.is_some(), "passed");
+        let c = model.coupling.as_ref().unwrap();
+        let set = &c.dd.as_ref().unwrap().set;
+        assert_eq!(set.list.len(), 1, "{:?}", set.list);
+        let passed = set.list[0];
+        // the Burgers vector of the inserted one, on its plane
+        assert!((slip_direction(passed.slip) * passed.sign - s).length() < 1e-12, "{passed:?}");
+        assert!((passed.x - core).perp_dot(s).abs() < 0.5 * d, "{passed:?} not on the plane through {core}");
+        // the continuum alone under the same load
+        let mut alone_cfg = cfg.clone();
+        alone_cfg.gimp.points_per_direction = Some(cfg.points_per_direction());
+        alone_cfg.method = Method::Gimp;
+        let (mut alone, _) = crate::continuum::build(&alone_cfg).unwrap();
+        alone.shape = None;
+        alone.solver.viscosity_a2_per_ps = cfg.coupling.continuum_viscosity_a2_per_ps;
+        let dd = alone.dd.as_mut().unwrap();
+        hold_sides(&mut alone.solver, dd, &[]);
+        strain_points(&mut alone.solver, eps, about);
+        let alone_id = dd.set.add(passed.x, passed.slip, passed.sign, passed.cut, 0.0);
+        let (dt_ps, substeps) = (c.dt_ps, c.substeps);
+        let find = |set: &nanoindent_dd::Dislocations, id: u64| *set.list.iter().find(|d| d.id == id).unwrap();
+        let mut out = ShearLoaded {
+            t_found,
+            passed,
+            coupled: Vec::new(),
+            alone: Vec::new(),
+            v_drag,
+            dt_ps,
+            hottest_k: 0.0,
+            most_kinetic_ev: 0.0,
+        };
+        for _ in 0..500 {
+            for _ in 0..substeps {
+                assert!(step(&mut model).is_empty(), "nothing more is found");
+            }
+            alone.step();
+            let c = model.coupling.as_ref().unwrap();
+            let now = find(&c.dd.as_ref().unwrap().set, passed.id);
+            let then = find(&alone.dd.as_ref().unwrap().set, alone_id);
+            assert_eq!(now.state, nanoindent_dd::State::Dd, "{now:?}");
+            out.coupled.push(((now.x - passed.x).dot(e), now.glide_force / (-tau * r0)));
+            out.alone.push(((then.x - passed.x).dot(e), then.glide_force / (-tau * r0)));
+            out.hottest_k = out.hottest_k.max(nanoindent_md::integrate::temperature(&model.sys.atoms));
+            out.most_kinetic_ev = out.most_kinetic_ev.max(c.solver.points.kinetic_energy());
+        }
+        out
+    }
+
+    impl ShearLoaded {
+        /// A line of what was measured, k continuum steps after passing.
+        fn report(&self, k: usize) -> String {
+            format!(
+                "{:.2} ps after passing: glided {:.2} Å (continuum alone {:.2} Å, drag law at the load {:.2} Å), glide force {:.3} b τ (alone {:.3})",
+                (k + 1) as f64 * self.dt_ps,
+                self.coupled[k].0,
+                self.alone[k].0,
+                self.v_drag * (k + 1) as f64 * self.dt_ps,
+                self.coupled[k].1,
+                self.alone[k].1
+            )
+        }
+    }
+
     #[test]
-    fn a_discrete_dislocation_driven_into_the_md_region_returns_to_the_atoms_and_the_band_finds_it() {
+    fn a_dislocation_the_load_drives_out_through_the_band_glides_on_at_the_drag_speed() {
+        // inserted 4 Å inside the band's strip, the band finds it at its first check; passed
+        // at once, it glides on in the continuum at v = τ b / B of the applied load, exactly as
+        // a discrete dislocation made there in the continuum alone, until the waves of its
+        // appearance return from the workpiece's boundaries (after about 1.2 ps)
+        let r = shear_loaded_passing(-4.0, crate::config::Passing::AtOnce);
+        println!("found after {:.2} ps, passed to {:?}", r.t_found, r.passed.x);
+        for k in [49, 99, 149, 249, 499] {
+            println!("{}", r.report(k));
+        }
+        println!(
+            "after passing: MD region at most {:.2} K, continuum at most {:.3} eV",
+            r.hottest_k, r.most_kinetic_ev
+        );
+        assert!(r.t_found < 0.1, "found after {} ps", r.t_found);
+        for k in 0..100 {
+            let (glided, f) = r.coupled[k];
+            let drag = r.v_drag * (k + 1) as f64 * r.dt_ps;
+            assert!((f - 1.0).abs() < 0.01, "{}", r.report(k));
+            assert!(
+                (glided - drag).abs() < 0.01 * drag && (glided - r.alone[k].0).abs() < 0.01 * drag,
+                "{}",
+                r.report(k)
+            );
+        }
+        // (measured 1.6 K and 0.88 eV; passed with the ramp, 275 K and 12.2 eV)
+        assert!(r.hottest_k < 5.0 && r.most_kinetic_ev < 2.0, "{} K, {} eV", r.hottest_k, r.most_kinetic_ev);
+    }
+
+    #[test]
+    fn a_dislocation_driven_to_the_band_by_a_shear_load_is_passed_and_glides_on() {
+        // inserted 12 Å inside the band's strip, the load drives it through the atoms to the
+        // band, which finds it on its system with its Burgers vector and passes it along its
+        // plane (checked in `shear_loaded_passing`, with either scheme)
+        for passing in [crate::config::Passing::AtOnce, crate::config::Passing::Ramped] {
+            let r = shear_loaded_passing(12.0, passing);
+            println!("{passing:?}: found after {:.2} ps, passed to {:?}", r.t_found, r.passed.x);
+            for k in [49, 99, 249, 499] {
+                println!("{}", r.report(k));
+            }
+            let mean_f = r.coupled.iter().map(|c| c.1).sum::<f64>() / r.coupled.len() as f64;
+            println!(
+                "after passing: MD region at most {:.1} K, continuum at most {:.2} eV, mean glide force {mean_f:.2} b τ",
+                r.hottest_k, r.most_kinetic_ev
+            );
+            assert!(r.t_found > 2.0, "found after {} ps: it glided there", r.t_found);
+            // in the continuum it glides on, away from the MD region
+            assert!(r.coupled[499].0 > 5.0, "{}", r.report(499));
+            if passing == crate::config::Passing::AtOnce {
+                // pushed on by the load, less the field of the old core's image in the free
+                // surface that the continuum still carries (measured 0.37 b τ on average over
+                // 5 ps, 0.43 at the start; the old core lies 54 Å under the surface); the model
+                // stays calm (3.5 K, 0.7 eV; with the ramp 173 K and 11.8 eV)
+                assert!(mean_f > 0.2 && mean_f < 1.0, "mean glide force {mean_f} b τ");
+                assert!(r.hottest_k < 6.0 && r.most_kinetic_ev < 1.5, "{} K, {} eV", r.hottest_k, r.most_kinetic_ev);
+            }
+        }
+    }
+
+    #[test]
+    fn passing_at_once_a_discrete_dislocation_whose_slip_lies_behind_it_stays_held() {
+        // its slipped part (the cut, 1: along −s, down and left) lies in the continuum: handed
+        // to the atoms, the continuum would have to slip across the ring
         let mut model = three_scale_model();
         let r0 = model.lattice.r0_a;
         let c = model.coupling.as_mut().unwrap();
+        c.instant_passing = true;
+        let h = c.solver.grid.finest_h();
+        let s = slip_direction(1);
+        let x_c = Vec2::new(c.zones.lo.x + 10.0, c.zones.lo.y - 1.5 * h) + s.perp() * (0.25 * 3f64.sqrt() * r0);
+        let id = c.dd.as_mut().unwrap().set.add(x_c, 1, -1.0, 1.0, 0.0);
+        c.return_after_ps = 1.0;
+        c.returning.push((id, c.time_ps - 1.0));
+        assert!(c.return_held(&mut model.sys.atoms).is_empty());
+        let d = c.dd.as_ref().unwrap().set.list[0];
+        assert_eq!((d.state, d.x), (nanoindent_dd::State::Dd, x_c));
+    }
+
+    #[test]
+    fn a_discrete_dislocation_driven_into_the_md_region_returns_to_the_atoms_and_the_band_finds_it() {
+        // with the ramp: a dislocation whose slipped part lies behind it (cut 1, as one from a
+        // source below would have); measured after 2 ps 6.6 K and 3.8 eV, bounds 15 K and 8 eV
+        // (what a passing the other way leaves in the same model, 12 K and 5.9 eV, rounded up)
+        returns_and_is_found(crate::config::Passing::Ramped, 1.0, (15.0, 8.0));
+        // at once: one whose slipped part lies ahead of it, in the atoms (cut −1, as one passed
+        // out of them earlier has; the other kind stays held); measured 1.1 K and 3.0 eV
+        returns_and_is_found(crate::config::Passing::AtOnce, -1.0, (3.0, 5.0));
+    }
+
+    /// A discrete dislocation with `cut`, held below the MD region while driven in, returns into
+    /// the atoms with `passing`; after 2 ps the MD region's temperature and the continuum's
+    /// kinetic energy stay below `bounds` (K, eV).
+    fn returns_and_is_found(passing: crate::config::Passing, cut: f64, bounds: (f64, f64)) {
+        let mut model = three_scale_model();
+        let r0 = model.lattice.r0_a;
+        let c = model.coupling.as_mut().unwrap();
+        c.instant_passing = passing == crate::config::Passing::AtOnce;
         let h = c.solver.grid.finest_h();
         // a discrete dislocation on the 60° system just below the MD region near its left end,
         // half a plane spacing off a lattice row; its plane runs up-right through the atoms to
@@ -1176,7 +1615,7 @@ mod passing_tests {
         let y0 = c.zones.hi.y - 0.35 * (c.zones.hi.y - c.zones.lo.y);
         let x_flat = Vec2::new(c.zones.lo.x - 1.5 * h, y0) + Vec2::new(0.0, 0.25 * 3f64.sqrt() * r0);
         let dd = c.dd.as_mut().unwrap();
-        let id = dd.set.add(x_c, 1, -1.0, 1.0, 0.0);
+        let id = dd.set.add(x_c, 1, -1.0, cut, 0.0);
         c.return_after_ps = 1.0;
         c.returning.push((id, c.time_ps - 1.0));
         let before: Vec<Vec2> = model.sys.atoms.x.clone();
@@ -1223,9 +1662,8 @@ mod passing_tests {
         }
         let t = nanoindent_md::integrate::temperature(&model.sys.atoms);
         let ke = model.coupling.as_ref().unwrap().solver.points.kinetic_energy();
-        // (bound: what a passing the other way leaves in the same model, 12 K and 5.9 eV, rounded
-        // up; measured 6.6 K and 3.8 eV)
-        assert!(t < 15.0 && ke < 8.0, "after 2 ps: {t} K, continuum kinetic energy {ke} eV");
+        println!("{passing:?}: after 2 ps {t:.1} K, continuum kinetic energy {ke:.2} eV");
+        assert!(t < bounds.0 && ke < bounds.1, "{passing:?}: after 2 ps {t} K, continuum kinetic energy {ke} eV");
         // a dislocation on the 0° plane is not handed over: it stays held where it is
         let c = model.coupling.as_mut().unwrap();
         let flat = c.dd.as_mut().unwrap().set.add(x_flat, 0, 1.0, 1.0, c.time_ps);

@@ -161,11 +161,70 @@ impl Superposition {
         self.contact_u = followed;
     }
 
+    /// Records that the correction field at the fixed nodes that carry material has been moved
+    /// by `by(x)` (Å, at the node's position x) without the nodes' help, as when the material
+    /// points take over or give up a dislocation's field at once: the nodes then drive û
+    /// towards −ũ from there.
+    pub fn shift_fixed(&mut self, solver: &Solver, by: impl Fn(Vec2) -> Vec2) {
+        let g = &solver.grid;
+        for (n, applied) in self.fixed.iter_mut() {
+            if g.mass[*n as usize] > 0.0 {
+                *applied += by(g.node_position(*n as usize));
+            }
+        }
+    }
+
     /// The hat stress at the points where the dislocations need it (`Dislocations::query_points`),
     /// from the grid of the last step.
     pub fn hat_stress(&self, solver: &Solver, dd: &Dislocations, query: &mut Vec<Vec2>, out: &mut Vec<Sym2>) {
         dd.query_points(query);
         out.clear();
         out.extend(query.iter().map(|&x| solver.stress_at(x)));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nanoindent_gimp::{Grid, LinearElastic, Points};
+
+    /// A 40 Å × 40 Å block on cells of 4 Å with a fixed bottom, one step old (its nodes carry
+    /// mass), and an edge dislocation 20 Å above the bottom.
+    fn block() -> (Solver, Dislocations) {
+        let material = LinearElastic { c11: 5.2, c12: 2.8, c66: 1.2, density: 12.0 };
+        let mut grid = Grid::new(Vec2::new(-8.0, -8.0), 4.0, 15, 15, [false; 2]);
+        grid.fix_where(|x| x.y <= 1e-9);
+        let points = Points::fill_rectangle(Vec2::ZERO, Vec2::splat(40.0), 4.0, 2, material.density);
+        let mut solver = Solver::new(grid, points, material);
+        solver.step(1e-3);
+        let iso = nanoindent_dd::Isotropic::from_stiffness(material.c11, material.c12, material.c66, 2.5);
+        let mut dd = Dislocations::new(iso, 2.5);
+        dd.add(Vec2::new(20.0, 20.0), 1, 1.0, 1.0, 0.0);
+        (solver, dd)
+    }
+
+    #[test]
+    fn fixed_nodes_already_shifted_by_minus_tilde_u_are_not_driven() {
+        let (mut solver, dd) = block();
+        let dt = 0.01;
+        // unshifted: the fixed nodes with material move towards −ũ
+        let mut sup = Superposition::new(&solver, SURFACE_TOP);
+        sup.apply(&mut solver, &dd, dt, None);
+        let g = &solver.grid;
+        let driven: Vec<usize> = (0..g.node_count()).filter(|&n| g.fixed[n] && g.mass[n] > 0.0).collect();
+        assert!(driven.len() > 10);
+        let fastest = driven.iter().map(|&n| g.fixed_velocity[n].length()).fold(0.0, f64::max);
+        assert!(fastest > 0.01, "{fastest} Å/ps");
+        for &n in &driven {
+            let expected = -dd.tilde_displacement(g.node_position(n)) / sup.relax_ps;
+            assert!((g.fixed_velocity[n] - expected).length() < 1e-12);
+        }
+        // told that û there is −ũ already, they stay put
+        let mut sup = Superposition::new(&solver, SURFACE_TOP);
+        sup.shift_fixed(&solver, |x| -dd.tilde_displacement(x));
+        sup.apply(&mut solver, &dd, dt, None);
+        let g = &solver.grid;
+        let fastest = driven.iter().map(|&n| g.fixed_velocity[n].length()).fold(0.0, f64::max);
+        assert!(fastest < 1e-12, "{fastest} Å/ps");
     }
 }
