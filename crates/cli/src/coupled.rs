@@ -1566,6 +1566,75 @@ mod passing_tests {
         }
     }
 
+    /// The stress change of every atom (the driven and incommunicado ones too) farther than 4 r0
+    /// from the old and the new core when the band passes a dislocation inserted as in
+    /// `after_passing_the_old_site_is_crystal_again` (into the atoms and the continuum's field),
+    /// less the change the analytic field of the move predicts: its median, 99th percentile and
+    /// largest value over all components, eV/Å² per layer.
+    fn stress_misfit_at_passing(passing: crate::config::Passing) -> (f64, f64, f64) {
+        let mut model = three_scale_model();
+        let r0 = model.lattice.r0_a;
+        let c = model.coupling.as_mut().unwrap();
+        c.instant_passing = passing == crate::config::Passing::AtOnce;
+        let offset = c.offset;
+        let (s, m, e) = (slip_direction(1), slip_direction(1).perp(), -slip_direction(1));
+        let ring = c.zones.outer_a + c.zones.incommunicado_a + c.zones.inner_a;
+        let x_core = c.zones.lo.x + ring + 3.5 * r0 - 4.0;
+        let y_mid = 0.5 * (c.zones.lo.y + c.zones.hi.y);
+        let a = &model.sys.atoms;
+        let row = (0..a.len())
+            .map(|k| a.x[k] + offset)
+            .min_by(|p, q| {
+                (*p - Vec2::new(x_core, y_mid)).length().total_cmp(&(*q - Vec2::new(x_core, y_mid)).length())
+            })
+            .unwrap()
+            .dot(m);
+        let mid = row + 0.5 * 0.75f64.sqrt() * r0;
+        let core = m * mid + s * ((x_core - m.x * mid) / s.x);
+        let b_e = r0 * s.dot(e);
+        insert_edge(&mut model, core, e, b_e);
+        let area = model.lattice.lattice().area_per_atom();
+        let stresses = |sys: &mut nanoindent_md::MdSystem| -> Vec<Sym2> {
+            sys.options = nanoindent_md::ForceOptions { per_atom_energy: false, per_atom_virial: true };
+            sys.compute_forces();
+            sys.atoms.virial.iter().map(|v| Sym2::new(v.xx / area, v.yy / area, v.xy / area)).collect()
+        };
+        let before = stresses(&mut model.sys);
+        let c = model.coupling.as_mut().unwrap();
+        let events = c.check_and_pass(&mut model.sys.atoms);
+        assert_eq!(events.len(), 1, "{events:?}");
+        let new_core = events[0].1.expect("passed");
+        let medium = c.dd.as_ref().unwrap().set.medium;
+        let after = stresses(&mut model.sys);
+        let a = &model.sys.atoms;
+        let mut misfit: Vec<f64> = (0..a.len())
+            .filter(|&k| [core, new_core].iter().all(|c| ((a.x[k] + offset) - *c).length() > 4.0 * r0))
+            .map(|k| {
+                let p = a.x[k] + offset;
+                let w = medium.stress(new_core, e, b_e, p) - medium.stress(core, e, b_e, p);
+                let d = after[k] - before[k] - w;
+                d.xx.abs().max(d.yy.abs()).max(d.xy.abs())
+            })
+            .collect();
+        misfit.sort_by(|a, b| b.total_cmp(a));
+        (misfit[misfit.len() / 2], misfit[misfit.len() / 100], misfit[0])
+    }
+
+    #[test]
+    fn passing_at_once_leaves_no_strained_ring_at_the_driven_atoms() {
+        let (median, p99, worst) = stress_misfit_at_passing(crate::config::Passing::AtOnce);
+        let ramped = stress_misfit_at_passing(crate::config::Passing::Ramped);
+        println!(
+            "stress misfit at passing over all atoms, eV/Å²: at once median {median:.1e}, 99 % {p99:.3}, worst {worst:.3}; ramped {:.1e}, {:.3}, {:.3}",
+            ramped.0, ramped.1, ramped.2
+        );
+        // the driven atoms take the jump with the others: no bond across the zone boundary is
+        // strained (measured 5.7e-4, 0.014, 0.063; ramped, the driven atoms next to the slip
+        // plane are off by up to 7.0 eV/Å², the 99th percentile 0.57)
+        assert!(median < 2e-3 && p99 < 0.03 && worst < 0.15, "{median} {p99} {worst}");
+        assert!(ramped.2 > 10.0 * worst, "ramped worst {}", ramped.2);
+    }
+
     #[test]
     fn passing_at_once_a_discrete_dislocation_whose_slip_lies_behind_it_stays_held() {
         // its slipped part (the cut, 1: along −s, down and left) lies in the continuum: handed
