@@ -3,10 +3,18 @@
 /// Half-width of the depth window over which loads are averaged before looking for a drop, Å.
 pub const DROP_SMOOTHING_A: f64 = 0.2;
 
+/// How many noise standard deviations a fall of the smoothed load must exceed to count as a drop.
+pub const DROP_NOISE_FACTOR: f64 = 3.0;
+
 /// The first load drop of a load–depth curve sampled at increasing depths: after averaging the
 /// load over ±[`DROP_SMOOTHING_A`] in depth (so that thermal or contact noise is not taken for a
-/// drop), the first point where the load has fallen more than 5 % (and at least 0.1 nN) below its
-/// running maximum. Returns the index of that maximum (the peak before the drop).
+/// drop), the first point where the load has fallen below its running maximum by more than 5 % of
+/// it, 0.1 nN, and [`DROP_NOISE_FACTOR`] times the noise of the samples so far. The noise is
+/// estimated from the median of the samples' absolute second differences (for white noise of
+/// standard deviation σ on a smooth curve, 0.6745 √6 σ; the median leaves out the few kinks of
+/// real events): at 0 K it is far below the other two bounds, at 300 K it keeps the thermal
+/// scatter of small loads from counting. Returns the index of that maximum (the peak before the
+/// drop).
 pub fn first_load_drop(depths_a: &[f64], loads_nn: &[f64]) -> Option<usize> {
     let n = depths_a.len().min(loads_nn.len());
     let mut smooth = Vec::with_capacity(n);
@@ -23,13 +31,21 @@ pub fn first_load_drop(depths_a: &[f64], loads_nn: &[f64]) -> Option<usize> {
         }
         smooth.push(sum / (hi - lo) as f64);
     }
+    // the absolute second differences so far, sorted
+    let mut second: Vec<f64> = Vec::with_capacity(n);
     let mut best = 0usize;
     for k in 0..n {
+        if k >= 2 {
+            let d2 = (loads_nn[k - 2] - 2.0 * loads_nn[k - 1] + loads_nn[k]).abs();
+            let at = second.partition_point(|&v| v < d2);
+            second.insert(at, d2);
+        }
+        let noise = if second.is_empty() { 0.0 } else { second[second.len() / 2] / (0.6745 * 6f64.sqrt()) };
         if smooth[k] > smooth[best] {
             best = k;
         }
         let peak = smooth[best];
-        if peak > 0.0 && peak - smooth[k] > (0.05 * peak).max(0.1) {
+        if peak > 0.0 && peak - smooth[k] > (0.05 * peak).max(0.1).max(DROP_NOISE_FACTOR * noise) {
             return Some(best);
         }
     }
@@ -42,10 +58,35 @@ mod tests {
 
     #[test]
     fn first_drop_is_the_peak_before_a_five_percent_fall() {
-        let d: Vec<f64> = (0..9).map(|k| k as f64).collect();
-        let l = [0.0, 1.0, 2.0, 3.0, 2.95, 3.5, 4.0, 3.7, 3.9];
-        assert_eq!(first_load_drop(&d, &l), Some(6));
+        // a steady rise with a dip of 1.7 % (not a drop) and a fall of 7.5 % after the peak
+        let mut l: Vec<f64> = (0..13).map(|k| 0.25 * k as f64).collect();
+        l.extend([2.95, 3.25, 3.5, 3.75, 4.0, 3.7, 3.9]);
+        let d: Vec<f64> = (0..l.len()).map(|k| k as f64).collect();
+        assert_eq!(first_load_drop(&d, &l), Some(17));
         assert_eq!(first_load_drop(&d[..3], &l[..3]), None);
+    }
+
+    #[test]
+    fn thermal_scatter_of_small_loads_is_not_a_drop_but_the_real_one_is() {
+        // a load rising 2 nN/Å sampled every 0.36 Å (a 300 K run's output every 0.5 ps) with
+        // white noise of 1 nN, dropping by 6 nN at 8 Å: the scatter beats 5 % of the small
+        // loads near the start, not three times its own size
+        let mut rng = crate::rng::Stream::new(7, 0);
+        let d: Vec<f64> = (0..30).map(|k| 0.36 * k as f64).collect();
+        let l: Vec<f64> = d.iter().map(|&x| 2.0 * x - if x > 8.0 { 6.0 } else { 0.0 } + rng.normal_pair().0).collect();
+        let k = first_load_drop(&d, &l).expect("the drop at 8 Å");
+        assert!((d[k] - 7.9).abs() < 0.4, "peak at {} Å", d[k]);
+        // without the noise term the scatter is taken for a drop near the start
+        let scatter_first = (3..n_before(&d, 8.0)).any(|j| {
+            let best = (0..j).max_by(|&a, &b| l[a].total_cmp(&l[b])).unwrap();
+            l[best] - l[j] > (0.05 * l[best]).max(0.1)
+        });
+        assert!(scatter_first, "the test's noise would fool the old criterion");
+    }
+
+    /// The number of samples of `d` below `x`.
+    fn n_before(d: &[f64], x: f64) -> usize {
+        d.iter().take_while(|&&v| v < x).count()
     }
 
     #[test]
