@@ -1378,13 +1378,13 @@ mod passing_tests {
     }
 
     /// The 40 nm × 25 nm three-scale model (no indenter, sides held) under a uniaxial stress
-    /// whose resolved shear stress on the 60° system is 500 MPa, with an edge dislocation of
-    /// b = +r0 s on it inserted (into the atoms and the continuum's field) at mid-height, `inside_a`
-    /// in x inside the band's left strip: the load drives it down and left along e = −s, out of
-    /// the MD region. Runs until the band has found and passed it (at most 20 ps), then 5 ps
-    /// more, beside the continuum alone under the same load with a discrete dislocation made
-    /// where the passed one starts.
-    fn shear_loaded_passing(inside_a: f64, passing: crate::config::Passing) -> ShearLoaded {
+    /// whose resolved shear stress on the 60° system is `tau_mpa` (500 MPa in the tests), with
+    /// an edge dislocation of b = +r0 s on it inserted (into the atoms and the continuum's field)
+    /// at mid-height, `inside_a` in x inside the band's left strip: the load drives it down and
+    /// left along e = −s, out of the MD region. Runs until the band has found and passed it (at
+    /// most 20 ps: None if it has not), then 5 ps more, beside the continuum alone under the same
+    /// load with a discrete dislocation made where the passed one starts.
+    fn shear_loaded_passing(inside_a: f64, passing: crate::config::Passing, tau_mpa: f64) -> Option<ShearLoaded> {
         let cfg = Config::parse("test", THREE_SCALE, &[]).unwrap();
         let (mut model, _) = build(&cfg).unwrap();
         model.prepare(&cfg).unwrap();
@@ -1396,7 +1396,7 @@ mod passing_tests {
         let c = model.coupling.as_mut().unwrap();
         c.instant_passing = passing == crate::config::Passing::AtOnce;
         let dd = c.dd.as_mut().unwrap();
-        let tau = 500e-3 / nanoindent_core::units::EV_PER_A3_TO_GPA * dd.mobility.thickness_a;
+        let tau = tau_mpa * 1e-3 / nanoindent_core::units::EV_PER_A3_TO_GPA * dd.mobility.thickness_a;
         let sxx = -tau / dd.set.resolved(Sym2::new(1.0, 0.0, 0.0), 1);
         let eps = uniaxial(&c.solver.material, sxx);
         let about = Vec2::new(0.5 * (dd.body.lo.x + dd.body.hi.x), dd.body.lo.y);
@@ -1440,6 +1440,9 @@ mod passing_tests {
             events = step(&mut model);
         }
         let t_found = model.sys.step as f64 * model.sys.dt_ps;
+        if events.is_empty() {
+            return None;
+        }
         assert_eq!(events.len(), 1, "{events:?} after {t_found} ps");
         let (found, to) = events[0];
         assert_eq!(found.slip, 1, "{found:?}");
@@ -1488,7 +1491,7 @@ mod passing_tests {
             out.hottest_k = out.hottest_k.max(nanoindent_md::integrate::temperature(&model.sys.atoms));
             out.most_kinetic_ev = out.most_kinetic_ev.max(c.solver.points.kinetic_energy());
         }
-        out
+        Some(out)
     }
 
     impl ShearLoaded {
@@ -1512,7 +1515,7 @@ mod passing_tests {
         // at once, it glides on in the continuum at v = τ b / B of the applied load, exactly as
         // a discrete dislocation made there in the continuum alone, until the waves of its
         // appearance return from the workpiece's boundaries (after about 1.2 ps)
-        let r = shear_loaded_passing(-4.0, crate::config::Passing::AtOnce);
+        let r = shear_loaded_passing(-4.0, crate::config::Passing::AtOnce, 500.0).expect("found");
         println!("found after {:.2} ps, passed to {:?}", r.t_found, r.passed.x);
         for k in [49, 99, 149, 249, 499] {
             println!("{}", r.report(k));
@@ -1542,7 +1545,7 @@ mod passing_tests {
         // band, which finds it on its system with its Burgers vector and passes it along its
         // plane (checked in `shear_loaded_passing`, with either scheme)
         for passing in [crate::config::Passing::AtOnce, crate::config::Passing::Ramped] {
-            let r = shear_loaded_passing(12.0, passing);
+            let r = shear_loaded_passing(12.0, passing, 500.0).expect("found within 20 ps");
             println!("{passing:?}: found after {:.2} ps, passed to {:?}", r.t_found, r.passed.x);
             for k in [49, 99, 249, 499] {
                 println!("{}", r.report(k));
@@ -1633,6 +1636,13 @@ mod passing_tests {
         // plane are off by up to 7.0 eV/Å², the 99th percentile 0.57)
         assert!(median < 2e-3 && p99 < 0.03 && worst < 0.15, "{median} {p99} {worst}");
         assert!(ramped.2 > 10.0 * worst, "ramped worst {}", ramped.2);
+    }
+
+    #[test]
+    fn without_the_load_the_dislocation_does_not_reach_the_band() {
+        // the control of the test above: unloaded, the band finds nothing of the same
+        // dislocation in 20 ps: it is the load that drives it there
+        assert!(shear_loaded_passing(12.0, crate::config::Passing::AtOnce, 0.0).is_none());
     }
 
     #[test]
