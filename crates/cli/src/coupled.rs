@@ -1180,6 +1180,24 @@ mod passing_tests {
         assert_eq!(c.passed, 1);
     }
 
+    /// A core on the 60° system at mid-height of `model`'s MD region, `inside_a` in x inside the
+    /// inner edge of the band's left strip (negative: into the strip), on the mid-line between
+    /// two rows of atoms (workpiece frame, Å).
+    fn core_in_left_strip(model: &MdModel, inside_a: f64) -> Vec2 {
+        let (s, m) = (slip_direction(1), slip_direction(1).perp());
+        let (c, r0) = (model.coupling.as_ref().unwrap(), model.lattice.r0_a);
+        let ring = c.zones.outer_a + c.zones.incommunicado_a + c.zones.inner_a;
+        let near = Vec2::new(c.zones.lo.x + ring + 3.5 * r0 + inside_a, 0.5 * (c.zones.lo.y + c.zones.hi.y));
+        let a = &model.sys.atoms;
+        let row = (0..a.len())
+            .map(|k| a.x[k] + c.offset)
+            .min_by(|p, q| (*p - near).length().total_cmp(&(*q - near).length()))
+            .unwrap()
+            .dot(m);
+        let mid = row + 0.5 * 0.75f64.sqrt() * r0;
+        m * mid + s * ((near.x - m.x * mid) / s.x)
+    }
+
     #[test]
     fn after_passing_the_old_site_is_crystal_again() {
         let mut model = three_scale_model();
@@ -1190,21 +1208,9 @@ mod passing_tests {
         // soon after it enters the band's left strip from inside (the band first reports it with
         // its core about 8 Å along the plane past the strip's inner edge, 4 Å in x): its core on
         // the mid-line between two rows of atoms
-        let (s, m, e) = (slip_direction(1), slip_direction(1).perp(), -slip_direction(1));
-        let d = 0.75f64.sqrt() * r0;
-        let ring = c.zones.outer_a + c.zones.incommunicado_a + c.zones.inner_a;
-        let x_core = c.zones.lo.x + ring + 3.5 * r0 - 4.0;
-        let y_mid = 0.5 * (c.zones.lo.y + c.zones.hi.y);
-        let a = &model.sys.atoms;
-        let row = (0..a.len())
-            .map(|k| a.x[k] + offset)
-            .min_by(|p, q| {
-                (*p - Vec2::new(x_core, y_mid)).length().total_cmp(&(*q - Vec2::new(x_core, y_mid)).length())
-            })
-            .unwrap()
-            .dot(m);
-        let mid = row + 0.5 * d;
-        let core = m * mid + s * ((x_core - m.x * mid) / s.x);
+        let (s, e) = (slip_direction(1), -slip_direction(1));
+        let core = core_in_left_strip(&model, -4.0);
+        let c = model.coupling.as_mut().unwrap();
         let medium = c.dd.as_ref().unwrap().set.medium;
         let b_e = r0 * s.dot(e);
         let energies = |sys: &mut nanoindent_md::MdSystem| {
@@ -1390,7 +1396,7 @@ mod passing_tests {
         model.prepare(&cfg).unwrap();
         model.shape = None;
         let r0 = model.lattice.r0_a;
-        let (s, m, e) = (slip_direction(1), slip_direction(1).perp(), -slip_direction(1));
+        let (s, e) = (slip_direction(1), -slip_direction(1));
         // the load, as a uniform strain of every atom and point (held by the fixed bottom and
         // sides, the strained state is at rest)
         let c = model.coupling.as_mut().unwrap();
@@ -1407,22 +1413,8 @@ mod passing_tests {
         for x in model.sys.atoms.x.iter_mut() {
             *x += eps.dot(*x + offset - about);
         }
-        // the dislocation, on the mid-line between two rows of atoms
-        let c = model.coupling.as_ref().unwrap();
+        let core = core_in_left_strip(&model, inside_a);
         let d = 0.75f64.sqrt() * r0;
-        let ring = c.zones.outer_a + c.zones.incommunicado_a + c.zones.inner_a;
-        let x_core = c.zones.lo.x + ring + 3.5 * r0 + inside_a;
-        let y_mid = 0.5 * (c.zones.lo.y + c.zones.hi.y);
-        let a = &model.sys.atoms;
-        let row = (0..a.len())
-            .map(|k| a.x[k] + offset)
-            .min_by(|p, q| {
-                (*p - Vec2::new(x_core, y_mid)).length().total_cmp(&(*q - Vec2::new(x_core, y_mid)).length())
-            })
-            .unwrap()
-            .dot(m);
-        let mid = row + 0.5 * d;
-        let core = m * mid + s * ((x_core - m.x * mid) / s.x);
         insert_edge(&mut model, core, e, r0 * s.dot(e));
         // the atoms carry it to the band, which finds it and passes it on
         let mut contact = nanoindent_md::contact::ForceContact::new(model.sys.atoms.len());
@@ -1580,20 +1572,8 @@ mod passing_tests {
         let c = model.coupling.as_mut().unwrap();
         c.instant_passing = passing == crate::config::Passing::AtOnce;
         let offset = c.offset;
-        let (s, m, e) = (slip_direction(1), slip_direction(1).perp(), -slip_direction(1));
-        let ring = c.zones.outer_a + c.zones.incommunicado_a + c.zones.inner_a;
-        let x_core = c.zones.lo.x + ring + 3.5 * r0 - 4.0;
-        let y_mid = 0.5 * (c.zones.lo.y + c.zones.hi.y);
-        let a = &model.sys.atoms;
-        let row = (0..a.len())
-            .map(|k| a.x[k] + offset)
-            .min_by(|p, q| {
-                (*p - Vec2::new(x_core, y_mid)).length().total_cmp(&(*q - Vec2::new(x_core, y_mid)).length())
-            })
-            .unwrap()
-            .dot(m);
-        let mid = row + 0.5 * 0.75f64.sqrt() * r0;
-        let core = m * mid + s * ((x_core - m.x * mid) / s.x);
+        let (s, e) = (slip_direction(1), -slip_direction(1));
+        let core = core_in_left_strip(&model, -4.0);
         let b_e = r0 * s.dot(e);
         insert_edge(&mut model, core, e, b_e);
         let area = model.lattice.lattice().area_per_atom();
