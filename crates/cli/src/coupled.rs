@@ -1527,8 +1527,8 @@ mod passing_tests {
                 r.report(k)
             );
         }
-        // (measured 1.6 K and 0.88 eV; passed with the ramp, 275 K and 12.2 eV)
-        assert!(r.hottest_k < 5.0 && r.most_kinetic_ev < 2.0, "{} K, {} eV", r.hottest_k, r.most_kinetic_ev);
+        // (measured 1.6 K and 0.65 eV; passed with the ramp, 275 K and 12.2 eV)
+        assert!(r.hottest_k < 5.0 && r.most_kinetic_ev < 1.5, "{} K, {} eV", r.hottest_k, r.most_kinetic_ev);
     }
 
     #[test]
@@ -1651,8 +1651,8 @@ mod passing_tests {
         // (what a passing the other way leaves in the same model, 12 K and 5.9 eV, rounded up)
         returns_and_is_found(crate::config::Passing::Ramped, 1.0, (15.0, 8.0));
         // at once: one whose slipped part lies ahead of it, in the atoms (cut −1, as one passed
-        // out of them earlier has; the other kind stays held); measured 1.1 K and 3.0 eV
-        returns_and_is_found(crate::config::Passing::AtOnce, -1.0, (3.0, 5.0));
+        // out of them earlier has; the other kind stays held); measured 1.1 K and 0.36 eV
+        returns_and_is_found(crate::config::Passing::AtOnce, -1.0, (3.0, 1.0));
     }
 
     /// A discrete dislocation with `cut`, held below the MD region while driven in, returns into

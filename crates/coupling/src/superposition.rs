@@ -164,7 +164,8 @@ impl Superposition {
     /// Records that the correction field at the fixed nodes that carry material has been moved
     /// by `by(x)` (Å, at the node's position x) without the nodes' help, as when the material
     /// points take over or give up a dislocation's field at once: the nodes then drive û
-    /// towards −ũ from there.
+    /// towards −ũ from there. The targets −ũ are refreshed at the next `apply` (the
+    /// dislocations have changed).
     pub fn shift_fixed(&mut self, solver: &Solver, by: impl Fn(Vec2) -> Vec2) {
         let g = &solver.grid;
         for (n, applied) in self.fixed.iter_mut() {
@@ -172,6 +173,7 @@ impl Superposition {
                 *applied += by(g.node_position(*n as usize));
             }
         }
+        self.targets.clear();
     }
 
     /// The hat stress at the points where the dislocations need it (`Dislocations::query_points`),
