@@ -307,21 +307,22 @@ pub struct Coupling {
     /// been held at its border this long, ps (0: never, they stay held; experimental).
     #[serde(default = "default_return_after_held", rename = "return_after_held_ps")]
     pub return_after_held_ps: f64,
-    /// How a dislocation found by the band is passed into the continuum.
+    /// How a dislocation found by the band is passed into the continuum, and a held one handed
+    /// back.
     #[serde(default)]
     pub passing: Passing,
 }
 
-/// `coupling.passing`: how the atoms and the continuum take up a dislocation passed from the
-/// atoms into the continuum.
+/// `coupling.passing`: how the atoms and the continuum take up a dislocation passed between them.
 #[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub enum Passing {
     /// In one step: every atom, the driven ones too, takes the displacement jump of the core's
-    /// move; the continuum's material points give up the old core's analytic field and its
-    /// fixed boundary takes note; the discrete dislocation's ũ is present at once.
+    /// move; the continuum's material points give up the old core's analytic field (or take over
+    /// the returning one's) and its fixed boundary takes note; the discrete dislocation's ũ is
+    /// present (or gone) at once.
     AtOnce,
-    /// The free atoms jump; the continuum takes up the jump and the new ũ over 0.5 ps.
+    /// The free atoms jump; the continuum takes up the jump and the change of ũ over 0.5 ps.
     #[default]
     Ramped,
 }

@@ -221,8 +221,11 @@ mod tests {
             let expected = -dd.tilde_displacement(g.node_position(n)) / sup.relax_ps;
             assert!((g.fixed_velocity[n] - expected).length() < 1e-12);
         }
-        // told that û there is −ũ already, they stay put
+        // told that û there is −ũ already, they stay put, also when the dislocation appeared
+        // after the targets were last taken (between refreshes)
+        let none = Dislocations::new(dd.medium, 2.5);
         let mut sup = Superposition::new(&solver, SURFACE_TOP);
+        sup.apply(&mut solver, &none, dt, None);
         sup.shift_fixed(&solver, |x| -dd.tilde_displacement(x));
         sup.apply(&mut solver, &dd, dt, None);
         let g = &solver.grid;
