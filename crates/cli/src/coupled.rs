@@ -621,8 +621,10 @@ impl Coupling {
         let from = f.centroid;
         if self.instant_passing {
             self.pass_at_once(atoms, &medium, (from, to), e, b_e);
-            let id = self.dd.as_mut()?.set.add(to, slip, sign, cut, self.time_ps);
-            self.count_new_tilde(atoms, id);
+            let dd = self.dd.as_mut()?;
+            let id = dd.set.add(to, slip, sign, cut, self.time_ps);
+            let d = *dd.set.list.iter().find(|d| d.id == id).expect("just added");
+            self.shift_tilde_records(atoms, &d, 1.0);
             self.passed += 1;
             return Some(to);
         }
@@ -639,7 +641,7 @@ impl Coupling {
     /// give up the old core's infinite-medium field (moved, strained and stressed back by it),
     /// which the continuum carried as an elastic field, and the superposition's fixed boundary
     /// takes note that û there moved with them. The caller then adds the discrete dislocation
-    /// and calls `count_new_tilde`, so that its ũ counts as present from the start.
+    /// and records its ũ as present (`shift_tilde_records`).
     fn pass_at_once(
         &mut self,
         atoms: &mut Atoms,
@@ -674,19 +676,9 @@ impl Coupling {
     ) {
         let jump = |p: Vec2| medium.displacement(to, e, b_e, p) - medium.displacement(from, e, b_e, p);
         self.jump_atoms(atoms, jump, true);
+        self.shift_tilde_records(atoms, d, -1.0);
         let Some(dd) = self.dd.as_ref() else { return };
         let set = &dd.set;
-        let g = &self.solver.grid;
-        if self.tilde_inner.len() == self.inner_nodes.len() {
-            for (u, &n) in self.tilde_inner.iter_mut().zip(&self.inner_nodes) {
-                *u -= set.displacement_of(d, g.node_position(n));
-            }
-        }
-        if self.tilde_drive.len() == self.outer.len() + self.band.len() {
-            for (u, &k) in self.tilde_drive.iter_mut().zip(self.outer.iter().chain(&self.band)) {
-                *u -= set.displacement_of(d, atoms.x[k] + self.offset);
-            }
-        }
         let taken = |p: Vec2| set.displacement_of(d, p) + jump(p);
         add_field(&mut self.solver, taken, |x| medium.stress(to, e, b_e, x));
         if let Some(crate::continuum::DdModel { set, superposition, .. }) = self.dd.as_mut() {
@@ -694,21 +686,21 @@ impl Coupling {
         }
     }
 
-    /// Counts the ũ of the discrete dislocation `id`, just added, as present at the last
-    /// continuum step (at the inner-zone nodes and the driven and incommunicado atoms), so that
-    /// the handshake does not take its appearance for motion.
-    fn count_new_tilde(&mut self, atoms: &Atoms, id: u64) {
+    /// Adds `sign` × the ũ of discrete dislocation `d` to the handshake's record of ũ at the last
+    /// continuum step (at the inner-zone nodes and the driven and incommunicado atoms): +1 for
+    /// one that has just appeared, −1 for one that has just left, so that the handshake does not
+    /// take its appearance or disappearance for motion.
+    fn shift_tilde_records(&mut self, atoms: &Atoms, d: &nanoindent_dd::Dislocation, sign: f64) {
         let Some(dd) = self.dd.as_ref() else { return };
-        let Some(d) = dd.set.list.iter().find(|d| d.id == id) else { return };
         let g = &self.solver.grid;
         if self.tilde_inner.len() == self.inner_nodes.len() {
             for (u, &n) in self.tilde_inner.iter_mut().zip(&self.inner_nodes) {
-                *u += dd.set.displacement_of(d, g.node_position(n));
+                *u += dd.set.displacement_of(d, g.node_position(n)) * sign;
             }
         }
         if self.tilde_drive.len() == self.outer.len() + self.band.len() {
             for (u, &k) in self.tilde_drive.iter_mut().zip(self.outer.iter().chain(&self.band)) {
-                *u += dd.set.displacement_of(d, atoms.x[k] + self.offset);
+                *u += dd.set.displacement_of(d, atoms.x[k] + self.offset) * sign;
             }
         }
     }
@@ -915,16 +907,11 @@ pub fn add_field(
     stress: impl Fn(Vec2) -> nanoindent_core::Sym2,
 ) {
     let mat = solver.material;
-    let det = mat.c11 * mat.c11 - mat.c12 * mat.c12;
     let p = &mut solver.points;
     for k in 0..p.len() {
         let x = p.x[k];
         let sigma = stress(x);
-        let eps = nanoindent_core::Sym2::new(
-            (mat.c11 * sigma.xx - mat.c12 * sigma.yy) / det,
-            (mat.c11 * sigma.yy - mat.c12 * sigma.xx) / det,
-            sigma.xy / (2.0 * mat.c66),
-        );
+        let eps = mat.strain_of(sigma);
         p.x[k] += displacement(x);
         p.stress[k] += sigma;
         p.strain[k] += eps;
@@ -1123,7 +1110,7 @@ mod tests {
 #[cfg(test)]
 mod passing_tests {
     use super::*;
-    use nanoindent_core::{Mat2, Sym2};
+    use nanoindent_core::Sym2;
     use nanoindent_coupling::detection::slip_direction;
 
     /// The configuration of `three_scale_model`.
@@ -1310,29 +1297,13 @@ mod passing_tests {
         assert!(speeds.iter().all(|v| *v < 0.0) && speeds[speeds.len() - 1] < speeds[0], "{speeds:?}");
     }
 
-    /// The strain of a uniaxial stress σxx = `sxx` (σyy = σxy = 0, so that the top surface is
-    /// free) in the continuum's material.
-    fn uniaxial(mat: &nanoindent_gimp::LinearElastic, sxx: f64) -> Sym2 {
-        let exx = sxx / (mat.c11 - mat.c12 * mat.c12 / mat.c11);
-        Sym2::new(exx, -mat.c12 / mat.c11 * exx, 0.0)
-    }
-
     /// Strains the material points of `solver` uniformly by `eps` about `about` (Å): displaced
     /// by eps·(x − about), with the strain, deformation gradient, area and (linear elastic)
     /// stress of it.
     fn strain_points(solver: &mut Solver, eps: Sym2, about: Vec2) {
         assert!(solver.hyperelastic.is_none(), "the test strains a linear elastic continuum");
         let sigma = solver.material.stress_increment(eps);
-        let f = Mat2::IDENTITY + eps.to_mat2();
-        let p = &mut solver.points;
-        for k in 0..p.len() {
-            let u = eps.dot(p.x[k] - about);
-            p.x[k] += u;
-            p.strain[k] = eps;
-            p.def_grad[k] = f;
-            p.area[k] = f.determinant() * p.area0[k];
-            p.stress[k] = sigma;
-        }
+        add_field(solver, |x| eps.dot(x - about), |_| sigma);
     }
 
     /// Holds the workpiece's sides (the grid nodes on its side edges fixed, as its bottom is)
@@ -1404,7 +1375,8 @@ mod passing_tests {
         let dd = c.dd.as_mut().unwrap();
         let tau = tau_mpa * 1e-3 / nanoindent_core::units::EV_PER_A3_TO_GPA * dd.mobility.thickness_a;
         let sxx = -tau / dd.set.resolved(Sym2::new(1.0, 0.0, 0.0), 1);
-        let eps = uniaxial(&c.solver.material, sxx);
+        // (a uniaxial stress: σyy = σxy = 0, so that the top surface is free)
+        let eps = c.solver.material.strain_of(Sym2::new(sxx, 0.0, 0.0));
         let about = Vec2::new(0.5 * (dd.body.lo.x + dd.body.hi.x), dd.body.lo.y);
         let v_drag = dd.mobility.velocity(tau * r0);
         hold_sides(&mut c.solver, dd, &c.inner_nodes);

@@ -31,6 +31,16 @@ impl LinearElastic {
         Sym2::new(self.c11 * de.xx + self.c12 * de.yy, self.c12 * de.xx + self.c11 * de.yy, 2.0 * self.c66 * de.xy)
     }
 
+    /// The strain whose stress is `sigma` (the inverse of [`LinearElastic::stress_increment`]).
+    pub fn strain_of(&self, sigma: Sym2) -> Sym2 {
+        let det = self.c11 * self.c11 - self.c12 * self.c12;
+        Sym2::new(
+            (self.c11 * sigma.xx - self.c12 * sigma.yy) / det,
+            (self.c11 * sigma.yy - self.c12 * sigma.xx) / det,
+            sigma.xy / (2.0 * self.c66),
+        )
+    }
+
     /// Longitudinal wave speed √(C11/ρ), Å/ps.
     pub fn c_longitudinal(&self) -> f64 {
         (self.c11 / self.density * nanoindent_core::units::FORCE_OVER_MASS_TO_A_PER_PS2).sqrt()
@@ -44,5 +54,18 @@ impl LinearElastic {
     /// Strain energy density ½ σ:ε for a small strain, eV/Å².
     pub fn energy_density(&self, e: Sym2) -> f64 {
         0.5 * self.stress_increment(e).ddot(&e)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn strain_of_inverts_the_stiffness() {
+        let m = LinearElastic { c11: 5.2, c12: 2.8, c66: 1.2, density: 12.0 };
+        let e = Sym2::new(0.01, -0.004, 0.003);
+        let back = m.strain_of(m.stress_increment(e));
+        assert!((back.xx - e.xx).abs() + (back.yy - e.yy).abs() + (back.xy - e.xy).abs() < 1e-15, "{back:?}");
     }
 }
