@@ -427,10 +427,12 @@ impl Coupling {
             self.leaving.retain(|&(_, t0)| self.time_ps - t0 < PASS_RAMP_PS + 1e-9);
             let set = &dd.set;
             let mut now = std::mem::take(&mut self.scratch_u);
-            now.clear();
-            now.extend(self.inner_nodes.iter().map(|&n| {
-                ramped_tilde(set, &self.ramping, &self.leaving, self.time_ps, self.solver.grid.node_position(n))
-            }));
+            let (ramping, leaving, t, g) = (&self.ramping, &self.leaving, self.time_ps, &self.solver.grid);
+            self.inner_nodes
+                .par_iter()
+                .with_min_len(64)
+                .map(|&n| ramped_tilde(set, ramping, leaving, t, g.node_position(n)))
+                .collect_into_vec(&mut now);
             let g = &mut self.solver.grid;
             if self.tilde_inner.len() == now.len() {
                 for ((&n, u), u0) in self.inner_nodes.iter().zip(&now).zip(&self.tilde_inner) {
@@ -488,10 +490,13 @@ impl Coupling {
             // ũ at the driven and incommunicado atoms: its rate over this step moves them
             let set = &dd.set;
             let mut end = std::mem::take(&mut self.scratch_u);
-            end.clear();
-            end.extend(self.outer.iter().chain(&self.band).map(|&k| {
-                ramped_tilde(set, &self.ramping, &self.leaving, self.time_ps + self.dt_ps, atoms.x[k] + self.offset)
-            }));
+            let (ramping, leaving, t, offset) = (&self.ramping, &self.leaving, self.time_ps + self.dt_ps, self.offset);
+            self.outer
+                .par_iter()
+                .chain(self.band.par_iter())
+                .with_min_len(64)
+                .map(|&k| ramped_tilde(set, ramping, leaving, t, atoms.x[k] + offset))
+                .collect_into_vec(&mut end);
             let inv = 1.0 / self.dt_ps;
             self.tilde_rate.clear();
             if self.tilde_drive.len() == end.len() {

@@ -9,6 +9,7 @@ mod indent;
 mod model;
 mod processes;
 mod studies;
+mod workers;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -21,6 +22,10 @@ struct Cli {
     /// machine). Results do not depend on it.
     #[arg(long, global = true)]
     threads: Option<usize>,
+    /// How idle worker threads wait for the next parallel loop of `run` and `bench`: `spin` (each
+    /// keeps its core busy; fastest when every thread has a core) or `sleep` (for a shared machine).
+    #[arg(long, global = true, value_enum, default_value = "spin")]
+    wait: workers::WaitPolicy,
     #[command(subcommand)]
     command: Command,
 }
@@ -71,13 +76,18 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
+    let spin = |f: Box<dyn FnOnce() -> anyhow::Result<()> + Send>| match cli.wait {
+        workers::WaitPolicy::Spin => workers::with_workers_spinning(f),
+        workers::WaitPolicy::Sleep => f(),
+    };
     let result = pool.install(|| match cli.command {
         Command::Lattice(a) => commands::lattice::run(a),
         Command::Forces(a) => commands::forces::run(a),
         Command::Potential(a) => commands::potential::run(a),
-        Command::Bench(b) => commands::bench::run(b),
-        Command::Run(a) => commands::run::run(a),
+        Command::Bench(b) => spin(Box::new(|| commands::bench::run(b))),
+        Command::Run(a) => spin(Box::new(|| commands::run::run(a))),
         Command::Check(a) => commands::run::check(a),
+        // runs its scenarios as child processes: its own workers must not keep cores busy
         Command::Reproduce(a) => commands::reproduce::run(a),
     });
     match result {

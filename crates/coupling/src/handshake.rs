@@ -102,8 +102,9 @@ pub fn atoms_to_nodes(
     scratch.clear();
     scratch.resize(grid.node_count(), usize::MAX);
     let mut moments: Vec<Moments> = Vec::new();
-    for &a in select {
-        let (weights, count) = grid.hat_weights(x[a]);
+    // (the weights in parallel, the sums in the order of `select`)
+    let stencils: Vec<_> = select.par_iter().with_min_len(256).map(|&a| grid.hat_weights(x[a])).collect();
+    for (&a, (weights, count)) in select.iter().zip(stencils) {
         for &(n, w) in &weights[..count] {
             if w <= 0.0 {
                 continue;
@@ -177,8 +178,9 @@ pub fn averaged_velocities(x: &[Vec2], v: &[Vec2], select: &[usize], radius_a: f
     if x.is_empty() {
         return Vec::new();
     }
-    let lo = x.iter().fold(Vec2::splat(f64::MAX), |a, p| a.min(*p));
-    let hi = x.iter().fold(Vec2::splat(f64::MIN), |a, p| a.max(*p));
+    // (minima and maxima are exact in any order)
+    let lo = x.par_iter().with_min_len(4096).copied().reduce(|| Vec2::splat(f64::MAX), Vec2::min);
+    let hi = x.par_iter().with_min_len(4096).copied().reduce(|| Vec2::splat(f64::MIN), Vec2::max);
     let nb = ((hi - lo) / radius_a).floor();
     let (nx, ny) = (nb.x as usize + 1, nb.y as usize + 1);
     let bin = |p: Vec2| {
@@ -186,17 +188,17 @@ pub fn averaged_velocities(x: &[Vec2], v: &[Vec2], select: &[usize], radius_a: f
         (b.x as usize).min(nx - 1) + nx * (b.y as usize).min(ny - 1)
     };
     // atoms by bin (CSR, increasing index within a bin)
+    let bins: Vec<usize> = x.par_iter().with_min_len(4096).map(|p| bin(*p)).collect();
     let mut start = vec![0usize; nx * ny + 1];
-    for p in x {
-        start[bin(*p) + 1] += 1;
+    for &b in &bins {
+        start[b + 1] += 1;
     }
     for k in 0..nx * ny {
         start[k + 1] += start[k];
     }
     let mut fill = start.clone();
     let mut atoms = vec![0usize; x.len()];
-    for (a, p) in x.iter().enumerate() {
-        let b = bin(*p);
+    for (a, &b) in bins.iter().enumerate() {
         atoms[fill[b]] = a;
         fill[b] += 1;
     }
@@ -206,7 +208,7 @@ pub fn averaged_velocities(x: &[Vec2], v: &[Vec2], select: &[usize], radius_a: f
         .par_iter()
         .with_min_len(256)
         .map(|&a| {
-            let b = bin(x[a]);
+            let b = bins[a];
             let (bx, by) = ((b % nx) as i64, (b / nx) as i64);
             let (mut sum, mut count) = (Vec2::ZERO, 0.0);
             for j in (by - 1).max(0)..=(by + 1).min(ny as i64 - 1) {

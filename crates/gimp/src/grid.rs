@@ -329,10 +329,12 @@ impl Grid {
 
     /// Zeroes mass, momentum and force.
     pub fn reset(&mut self) {
-        self.mass.iter_mut().for_each(|m| *m = 0.0);
-        self.momentum.iter_mut().for_each(|p| *p = Vec2::ZERO);
-        self.force.iter_mut().for_each(|f| *f = Vec2::ZERO);
-        self.stress_mass.iter_mut().for_each(|s| *s = Sym2::ZERO);
+        use rayon::prelude::*;
+        const CHUNK: usize = 4096;
+        self.mass.par_iter_mut().with_min_len(CHUNK).for_each(|m| *m = 0.0);
+        self.momentum.par_iter_mut().with_min_len(CHUNK).for_each(|p| *p = Vec2::ZERO);
+        self.force.par_iter_mut().with_min_len(CHUNK).for_each(|f| *f = Vec2::ZERO);
+        self.stress_mass.par_iter_mut().with_min_len(CHUNK).for_each(|s| *s = Sym2::ZERO);
     }
 }
 

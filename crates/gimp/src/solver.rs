@@ -17,6 +17,8 @@
 /// Fewest points a thread takes in one go in the per-point loops (a coupled model's continuum
 /// has a few thousand points: larger pieces would leave one thread idle).
 const POINT_CHUNK: usize = 512;
+/// Fewest nodes of one thread's share of a per-node loop.
+const NODE_CHUNK: usize = 4096;
 
 use crate::composite::{Weight, composite_weights, remapped_tensor_weights, within_one_level};
 use crate::grid::{Grid, Level, NodeKind};
@@ -490,7 +492,9 @@ impl Solver {
                 });
             }
         });
-        self.mass_cutoff = grid.mass.iter().cloned().fold(0.0, f64::max) * self.small_mass_fraction;
+        // (a maximum is exact in any order)
+        let heaviest = grid.mass.par_iter().with_min_len(NODE_CHUNK).copied().reduce(|| 0.0, f64::max);
+        self.mass_cutoff = heaviest * self.small_mass_fraction;
         self.nodal_velocities();
     }
 
@@ -498,21 +502,20 @@ impl Solver {
     /// at rest.
     fn nodal_velocities(&mut self) {
         let (grid, cutoff) = (&mut self.grid, self.mass_cutoff);
-        for (((v, (&m, p)), &fixed), &vf) in grid
-            .velocity
-            .iter_mut()
-            .zip(grid.mass.iter().zip(&grid.momentum))
-            .zip(&grid.fixed)
-            .zip(&grid.fixed_velocity)
-        {
-            *v = if fixed {
-                vf
-            } else if m > cutoff {
-                *p / m
-            } else {
-                Vec2::ZERO
-            };
-        }
+        grid.velocity
+            .par_iter_mut()
+            .with_min_len(NODE_CHUNK)
+            .zip(grid.mass.par_iter().zip(grid.momentum.par_iter()))
+            .zip(grid.fixed.par_iter().zip(grid.fixed_velocity.par_iter()))
+            .for_each(|((v, (&m, p)), (&fixed, &vf))| {
+                *v = if fixed {
+                    vf
+                } else if m > cutoff {
+                    *p / m
+                } else {
+                    Vec2::ZERO
+                };
+            });
     }
 
     /// Nodal forces: internal f_i = −Σ_p A_p σ_p·∇S_ip plus the prescribed external point forces
@@ -588,7 +591,7 @@ impl Solver {
         v_new.clear();
         v_new.resize(n_nodes, Vec2::ZERO);
         let (gr, node_damping) = (&self.grid, &self.node_damping);
-        v_new.par_iter_mut().enumerate().with_min_len(4096).for_each(|(n, vn)| {
+        v_new.par_iter_mut().enumerate().with_min_len(NODE_CHUNK).for_each(|(n, vn)| {
             let m = gr.mass[n];
             if gr.fixed[n] {
                 *vn = gr.fixed_velocity[n];
@@ -603,7 +606,7 @@ impl Solver {
             // and, in the same pass, the updated point momenta back to the grid (weights of the
             // start of the step)
             let (grid, irr) = (&mut self.grid, &self.irregular);
-            grid.momentum.iter_mut().for_each(|p| *p = Vec2::ZERO);
+            grid.momentum.par_iter_mut().with_min_len(NODE_CHUNK).for_each(|p| *p = Vec2::ZERO);
             let (levels, v_old) = (&grid.levels, &grid.velocity);
             let vn = &v_new;
             let pts = &mut self.points;

@@ -63,6 +63,12 @@ pub struct EamForces {
     buffers: ExchangeBuffers,
 }
 
+/// Sets `v` to `n` zeros (in parallel: it is done at every step).
+fn zeroed(v: &mut Vec<f64>, n: usize) {
+    v.resize(n, 0.0);
+    v.par_iter_mut().with_min_len(4096).for_each(|x| *x = 0.0);
+}
+
 /// Most list entries of one atom handled as one unit (more are split into several units).
 const CAP: usize = 32;
 
@@ -135,15 +141,13 @@ impl EamForces {
         let n = atoms.len();
         let eam = &self.eam;
         let cutsq = eam.cutoff_sq();
-        self.rho.clear();
-        self.rho.resize(n, 0.0);
+        zeroed(&mut self.rho, n);
         self.fp.resize(n, 0.0);
         self.pairs.resize(nl.pair_count(), PairTerms::default());
         self.stripe_pair_energy.clear();
         self.stripe_pair_energy.resize(nl.stripe_count(), 0.0);
         let want_energy = opts.per_atom_energy;
-        atoms.energy.clear();
-        atoms.energy.resize(n, 0.0);
+        zeroed(&mut atoms.energy, n);
         // with several processes: this one's stripes (and the one before them) only
         let comm = self.comm.clone().filter(|c| c.size() > 1);
         let mut share = self.share.take().unwrap_or_default();
