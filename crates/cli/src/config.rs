@@ -581,10 +581,14 @@ pub struct Temperature {
     /// Rescale: fraction of the deviation removed.
     #[serde(default = "default_fraction")]
     pub rescale_fraction: f64,
-    /// Equilibration before indentation, ps: MD at `initial_K` with velocity rescaling every 10
-    /// steps and the indenter held clear of the surface (0: none).
+    /// Equilibration before indentation, ps: MD at `initial_K` with Langevin friction and the
+    /// indenter held clear of the surface (0: none).
     #[serde(default)]
     pub equilibrate_ps: f64,
+    /// Langevin damping time of the equilibration, ps (default: the critical damping of the
+    /// workpiece's slowest breathing mode, τ = 1/(2ω); `MdModel::breathing_damping_ps`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub equilibrate_damping_ps: Option<f64>,
 }
 
 fn default_seed() -> u64 {
@@ -615,6 +619,7 @@ impl Default for Temperature {
             rescale_window_k: 0.0,
             rescale_fraction: default_fraction(),
             equilibrate_ps: 0.0,
+            equilibrate_damping_ps: None,
         }
     }
 }
@@ -1026,6 +1031,9 @@ impl Config {
         }
         if !(t.equilibrate_ps.is_finite() && t.equilibrate_ps >= 0.0) {
             bail!("temperature.equilibrate_ps = {}: must be 0 or more", t.equilibrate_ps);
+        }
+        if let Some(d) = t.equilibrate_damping_ps {
+            positive("temperature.equilibrate_damping_ps", d)?;
         }
         if t.thermostat == ThermostatKind::Langevin {
             positive("temperature.damping_ps", t.damping_ps)?;

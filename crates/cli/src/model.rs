@@ -10,6 +10,10 @@ use nanoindent_md::thermostat::Thermostat;
 use nanoindent_md::velocity::create_velocities;
 use nanoindent_md::{Atoms, Eam, MdSystem, SimBox};
 
+/// Mixed into the seed of the equilibration's Langevin noise (not the noise of a Langevin
+/// thermostat of the run itself).
+const EQUILIBRATION_SEED: u64 = 0x5EED_0FE0_11B0;
+
 /// The contact law with its parameters.
 #[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
 pub enum ContactLaw {
@@ -209,16 +213,26 @@ impl MdModel {
         create_velocities(&mut self.sys.atoms, t.initial_k, t.seed);
         self.sys.compute_forces();
         if t.equilibrate_ps > 0.0 && t.initial_k > 0.0 {
-            // thermalise without the indenter (a coupled model with its continuum, which takes
-            // up the thermal expansion of the MD region): rescale to the initial temperature
-            // every 10 steps
-            let hold = Thermostat::Rescale { target_k: t.initial_k, every: 10, window_k: 0.0, fraction: 1.0 };
+            // Thermalise without the indenter (a coupled model with its continuum, which takes
+            // up the thermal expansion of the MD region). The thermal pressure that appears in
+            // the first tenth of a picosecond sets the whole workpiece breathing, its top rising
+            // and falling by more than an ångström over the quarter-wave period 4H/c; undamped,
+            // that swing is an error of as much in the depth. Langevin friction on the atoms
+            // (and as much damping in the continuum) near the critical damping of the slowest
+            // such mode lets the workpiece settle at its expanded shape.
+            let damping_ps = t.equilibrate_damping_ps.unwrap_or_else(|| self.breathing_damping_ps(cfg));
+            let hold = Thermostat::Langevin { target_k: t.initial_k, damping_ps, seed: t.seed ^ EQUILIBRATION_SEED };
             let mut steps = (t.equilibrate_ps / self.sys.dt_ps).round() as u64;
-            if let Some(c) = &self.coupling {
+            let mut continuum_damping = None;
+            if let Some(c) = self.coupling.as_mut() {
                 steps = steps.div_ceil(c.substeps as u64) * c.substeps as u64;
+                continuum_damping = Some(std::mem::replace(&mut c.solver.damping_per_ps, 1.0 / damping_ps));
             }
             for _ in 0..steps {
                 crate::indent::thermalise_step(self, hold)?;
+            }
+            if let (Some(c), Some(d)) = (self.coupling.as_mut(), continuum_damping) {
+                c.solver.damping_per_ps = d;
             }
             self.sys.step = 0;
             // depth zero is the mean height of the thermalised top row under the tip; the
@@ -229,6 +243,23 @@ impl MdModel {
             self.motion.depth_a = mean - highest.max(mean);
         }
         Ok(())
+    }
+
+    /// The Langevin damping time, ps, that damps the workpiece's slowest breathing mode
+    /// critically: the quarter wave of its height over the fixed bottom, ω = π c / (2H), or
+    /// with free sides the half wave of its width, π c / W, whichever is slower, with c =
+    /// √(C11/ρ) the longitudinal wave speed of the layer; τ = 1/(2ω).
+    pub fn breathing_damping_ps(&self, cfg: &Config) -> f64 {
+        let lat = &self.lattice;
+        let area_per_atom = 0.5 * 3f64.sqrt() * lat.r0_a * lat.r0_a;
+        let density = self.sys.atoms.mass_amu / area_per_atom;
+        let c = (lat.c11 / (density * nanoindent_core::units::MVV_TO_EV)).sqrt();
+        let w = &cfg.workpiece;
+        let mut omega = std::f64::consts::PI * c / (2.0 * w.height_nm * NM_TO_A);
+        if w.sides == Sides::Free {
+            omega = omega.min(std::f64::consts::PI * c / (w.width_nm * NM_TO_A));
+        }
+        1.0 / (2.0 * omega)
     }
 
     /// Mean height of the top row of mobile atoms within 5 nm of the tip axis (all of the top
@@ -248,5 +279,64 @@ impl MdModel {
     /// The tip position at depth `depth_a`, Å.
     pub fn tip(&self, depth_a: f64) -> Vec2 {
         Vec2::new(self.tip_x, self.surface_y - depth_a)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Largest departure of the top row's mean height from the depth origin over 8 ps of NVE
+    /// after thermalising a 10 nm × 12 nm workpiece at 300 K for `equilibrate_ps`, Å.
+    fn surface_swing_after(equilibrate_ps: f64) -> f64 {
+        let text = format!(
+            "method = \"md\"\n[workpiece]\nwidth_nm = 10.0\nheight_nm = 12.0\n[run]\nduration_ps = 1.0\n\
+             [temperature]\ninitial_K = 300.0\nequilibrate_ps = {equilibrate_ps}\n"
+        );
+        let cfg = Config::parse("test", &text, &[]).unwrap();
+        let (mut model, _) = build(&cfg).unwrap();
+        model.prepare(&cfg).unwrap();
+        let zero = model.surface_y;
+        let mut worst = 0.0f64;
+        for k in 0..4000 {
+            crate::indent::thermalise_step(&mut model, Thermostat::None).unwrap();
+            if k % 50 == 0 {
+                worst = worst.max((model.top_row_heights().0 - zero).abs());
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn a_thermalised_workpiece_does_not_breathe() {
+        // The thermal pressure of 300 K lifts this workpiece's top by about 0.5 Å. Thermalised
+        // for 2 ps (under a third of its 7.5 ps quarter-wave period; critical damping 0.60 ps)
+        // the top is still swinging through its expanded height; after 10 ps it has settled
+        // there, and the depth origin holds to the thermal scatter of the top row's mean (the
+        // mode's own thermal amplitude √(kT/(m ω²)) is about 0.05 Å; the origin is one sample).
+        let short = surface_swing_after(2.0);
+        let settled = surface_swing_after(10.0);
+        println!(
+            "top row's mean height off the depth origin over 8 ps: at most {short:.3} Å after 2 ps, {settled:.3} Å after 10 ps"
+        );
+        assert!(short > 0.5, "{short} Å");
+        assert!(settled < 0.3, "{settled} Å");
+    }
+
+    #[test]
+    fn the_equilibration_damps_the_slowest_breathing_mode_critically() {
+        let text = "method = \"md\"\n[workpiece]\nwidth_nm = 40.0\nheight_nm = 25.0\n[run]\nduration_ps = 1.0\n";
+        let cfg = Config::parse("test", text, &[]).unwrap();
+        let (model, _) = build(&cfg).unwrap();
+        // c = √(C11/ρ) = 63.9 Å/ps for ZJW04 Cu; the quarter wave of 25 nm then has a period
+        // 4H/c = 15.7 ps, as measured in a 300 K run of this workpiece (the top's swing
+        // peaked at 3, 18, 34, 49 and 65 ps)
+        let tau = model.breathing_damping_ps(&cfg);
+        let period = 4.0 * std::f64::consts::PI * tau;
+        assert!((period - 15.7).abs() < 0.2, "period {period} ps");
+        // with free sides the 40 nm width (half wave, period 2W/c = 12.5 ps) is faster: the
+        // height still sets it
+        let free = Config::parse("test", text, &["workpiece.sides=\"free\"".into()]).unwrap();
+        assert_eq!(model.breathing_damping_ps(&free), tau);
     }
 }

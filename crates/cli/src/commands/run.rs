@@ -487,6 +487,26 @@ pub fn run(a: RunArgs) -> Result<()> {
                 "thermalised at {} K: depth zero at the top row's mean height y = {:.4} Å, the tip starts {:.3} Å above it; {} steps",
                 cfg.temperature.initial_k, model.surface_y, -model.motion.depth_a, total_steps
             ))?;
+            let t = &cfg.temperature;
+            let tau = t.equilibrate_damping_ps.unwrap_or_else(|| model.breathing_damping_ps(&cfg));
+            // what is left of a critically damped swing after the equilibration, (1 + ωt) e^(−ωt)
+            let wt = t.equilibrate_ps / (2.0 * tau);
+            let left = (1.0 + wt) * (-wt).exp();
+            log.line(&format!(
+                "equilibrated {} ps with Langevin damping {tau:.2} ps (critical for the workpiece's slowest breathing \
+                 mode): {:.0} % of the thermal expansion's swing left{}",
+                t.equilibrate_ps,
+                100.0 * left,
+                if left > 0.1 {
+                    format!(
+                        "; WARNING: the top still swings by that much, an error in the depth: raise \
+                         temperature.equilibrate_ps to {:.0} ps or more",
+                        (8.0 * tau).ceil()
+                    )
+                } else {
+                    String::new()
+                }
+            ))?;
         }
         load_csv = CsvWriter::create(&dir.join("load_depth.csv"), &load_columns)?;
         thermo = CsvWriter::create(&dir.join("thermo.csv"), &thermo_columns)?;
