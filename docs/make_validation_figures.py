@@ -3,7 +3,7 @@
 Usage: python3 make_validation_figures.py LAMMPS_TXT OURS_K10 FORCE K100 K1000
        python3 make_validation_figures.py --gimp MD_QS GIMP_LEVELS GIMP_UNIFORM GIMP_CAUCHY_BORN
        python3 make_validation_figures.py --coupled MD COUPLED
-       python3 make_validation_figures.py --three-scale MD THREE_SCALE
+       python3 make_validation_figures.py --three-scale THREE_SCALE MD [MD ...]
 (the first from `nanoindent run tests/data/lammps/indent/nanoindent.toml` with the contact
 settings named in validation.md; the second from the runs of scenarios/check_gimp_vs_md.toml).
 """
@@ -39,7 +39,10 @@ def load_figure(series, title, path):
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for folder, label, style in series:
         d, l = ours(folder, "load_mean_nN")
-        ax.plot(d, l, style, lw=1.4, label=label)
+        if style[0].isdigit():
+            ax.plot(d, l, color=style, lw=1.0, label=label)
+        else:
+            ax.plot(d, l, style, lw=1.4, label=label)
     ax.set_xlabel("depth (Å)")
     ax.set_ylabel("load (nN per layer)")
     ax.legend()
@@ -74,14 +77,15 @@ def coupled_figure(md, coupled):
     )
 
 
-def three_scale_figure(md, three):
-    """The three-scale default scenario against pure MD of the whole workpiece."""
+def three_scale_figure(three, mds):
+    """The three-scale default scenario against pure MD of the whole workpiece (one folder per
+    pure-MD realisation: the first drawn dark, the others light)."""
+    labels = ["pure MD, whole workpiece", "pure MD, the tip moved by 0.10 and 0.15 Å"]
+    series = [(md, labels[min(k, 1)] if k < 2 else None, "k-" if k == 0 else "0.6") for k, md in enumerate(mds)]
+    series.append((three, "three scales: MD + GIMP + discrete dislocations", "C3--"))
     load_figure(
-        [
-            (md, "pure MD, whole workpiece", "k-"),
-            (three, "three scales: MD + GIMP + discrete dislocations", "C3--"),
-        ],
-        "40 nm × 25 nm, free sides, MD region 13.3 nm × 10 nm, R = 3.6 nm, 72 m/s",
+        series,
+        "86.8 × 57.8 nm, MD region 28.9 × 21.7 nm, R = 3.6 nm, 72 m/s",
         "img/three_scale_vs_md.png",
     )
 
@@ -120,6 +124,6 @@ if sys.argv[1] == "--gimp":
 elif sys.argv[1] == "--coupled":
     coupled_figure(*sys.argv[2:4])
 elif sys.argv[1] == "--three-scale":
-    three_scale_figure(*sys.argv[2:4])
+    three_scale_figure(sys.argv[2], sys.argv[3:])
 else:
     contact_figures(*sys.argv[1:6])

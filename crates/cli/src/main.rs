@@ -23,7 +23,8 @@ struct Cli {
     #[arg(long, global = true)]
     threads: Option<usize>,
     /// How idle worker threads wait for the next parallel loop of `run` and `bench`: `spin` (each
-    /// keeps its core busy; fastest when every thread has a core) or `sleep` (for a shared machine).
+    /// keeps its core busy; fastest when every thread has a core, and used only then) or `sleep`
+    /// (for a shared machine).
     #[arg(long, global = true, value_enum, default_value = "spin")]
     wait: workers::WaitPolicy,
     #[command(subcommand)]
@@ -76,9 +77,12 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
+    // spinning workers need a core each: with more threads than this process's share of the
+    // cores they would take turns with the thread that has the work
+    let spin_fits = threads <= processes::default_threads();
     let spin = |f: Box<dyn FnOnce() -> anyhow::Result<()> + Send>| match cli.wait {
-        workers::WaitPolicy::Spin => workers::with_workers_spinning(f),
-        workers::WaitPolicy::Sleep => f(),
+        workers::WaitPolicy::Spin if spin_fits => workers::with_workers_spinning(f),
+        _ => f(),
     };
     let result = pool.install(|| match cli.command {
         Command::Lattice(a) => commands::lattice::run(a),

@@ -37,7 +37,7 @@ fn nanoindent(ranks: usize, args: &[&str], scratch: Option<&Path>) -> Output {
 
 /// The default three-scale scenario to past its first passing of a dislocation into the continuum.
 const TO_FIRST_PASSING: [&str; 4] =
-    ["--set", "indenter.stages=[{velocity_m_per_s=72.0, to_depth_nm=1.1}]", "--set", "output.dump_every_ps=5"];
+    ["--set", "indenter.stages=[{velocity_m_per_s=72.0, to_depth_nm=1.7}]", "--set", "output.dump_every_ps=5"];
 
 const FILES: [&str; 4] = ["load_depth.csv", "thermo.csv", "dislocations.csv", "atoms.lammpstrj"];
 

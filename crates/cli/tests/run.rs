@@ -379,7 +379,7 @@ fn a_three_scale_run_gives_the_same_numbers_with_one_two_and_three_threads() {
             .arg(&out)
             .args([
                 "--set",
-                "indenter.stages=[{velocity_m_per_s=72.0, to_depth_nm=1.1}]",
+                "indenter.stages=[{velocity_m_per_s=72.0, to_depth_nm=1.7}]",
                 "--set",
                 "output.dump_every_ps=0",
             ])
