@@ -201,14 +201,16 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
 
 impl MdModel {
     /// Relaxes the workpiece at 0 K, puts the tip on the relaxed surface, then gives the atoms
-    /// their initial temperature.
-    pub fn prepare(&mut self, cfg: &Config) -> Result<()> {
+    /// their initial temperature (and thermalises them, which moves depth zero to the
+    /// thermalised surface); returns the height of the relaxed 0 K surface, Å.
+    pub fn prepare(&mut self, cfg: &Config) -> Result<f64> {
         let rep = fire(&mut self.sys, cfg.relax.force_tolerance_ev_per_a, cfg.relax.max_iterations)?;
         self.relax = Some(rep);
         // the highest mobile atom (a coupled model's driven atoms reach the surface at its
         // corners, unrelaxed)
         let a = &self.sys.atoms;
         self.surface_y = (0..a.len()).filter(|&k| !a.fixed[k]).map(|k| a.x[k].y).fold(f64::MIN, f64::max);
+        let relaxed_surface_y = self.surface_y;
         let t = &cfg.temperature;
         create_velocities(&mut self.sys.atoms, t.initial_k, t.seed);
         self.sys.compute_forces();
@@ -242,7 +244,7 @@ impl MdModel {
             self.surface_y = mean;
             self.motion.depth_a = mean - highest.max(mean);
         }
-        Ok(())
+        Ok(relaxed_surface_y)
     }
 
     /// The Langevin damping time, ps, that damps the workpiece's slowest breathing mode

@@ -105,7 +105,7 @@ fn a_three_scale_run_resumed_from_its_last_checkpoint_repeats_its_end_exactly() 
     let o = run(
         Some(&cfg),
         &out,
-        &["output.checkpoint_every_ps=10", "indenter.stages=[{velocity_m_per_s=72.0, to_depth_nm=1.2}]"],
+        &["output.checkpoint_every_ps=10", "indenter.stages=[{velocity_m_per_s=72.0, to_depth_nm=1.7}]"],
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let files = ["load_depth.csv", "thermo.csv", "atoms.lammpstrj", "dislocations.csv"];

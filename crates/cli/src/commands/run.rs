@@ -471,14 +471,14 @@ pub fn run(a: RunArgs) -> Result<()> {
             derived.timestep_fs,
             dir.display()
         ))?;
-        model.prepare(&cfg)?;
+        let relaxed_surface_y = model.prepare(&cfg)?;
         let rep = model.relax.expect("relaxed");
         log.line(&format!(
             "relaxed at 0 K: {} iterations, max force {:.2e} eV/Å{}, surface at y = {:.4} Å",
             rep.iterations,
             rep.max_force,
             if rep.converged { "" } else { " (NOT converged: raise relax.max_iterations)" },
-            model.surface_y
+            relaxed_surface_y
         ))?;
         // (a thermalised model starts its tip a little above depth zero: count from there)
         total_steps = (crate::model::duration_ps(&cfg, &model.motion) / model.sys.dt_ps).ceil() as u64;
