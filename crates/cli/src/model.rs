@@ -311,7 +311,7 @@ mod tests {
 
     #[test]
     fn a_thermalised_workpiece_does_not_breathe() {
-        // The thermal pressure of 300 K lifts this workpiece's top by about 0.5 Å. Thermalised
+        // The thermal pressure of 300 K lifts this workpiece's top by about 0.6 Å. Thermalised
         // for 2 ps (under a third of its 7.5 ps quarter-wave period; critical damping 0.60 ps)
         // the top is still swinging through its expanded height; after 10 ps it has settled
         // there, and the depth origin holds to the thermal scatter of the top row's mean (the

@@ -488,14 +488,24 @@ pub fn run(a: RunArgs) -> Result<()> {
                 cfg.temperature.initial_k, model.surface_y, -model.motion.depth_a, total_steps
             ))?;
             let t = &cfg.temperature;
-            let tau = t.equilibrate_damping_ps.unwrap_or_else(|| model.breathing_damping_ps(&cfg));
-            // what is left of a critically damped swing after the equilibration, (1 + ωt) e^(−ωt)
-            let wt = t.equilibrate_ps / (2.0 * tau);
-            let left = (1.0 + wt) * (-wt).exp();
+            let critical = model.breathing_damping_ps(&cfg);
+            let tau = t.equilibrate_damping_ps.unwrap_or(critical);
+            // what is left of the slowest mode's swing after the equilibration, (1 + rt) e^(−rt)
+            // with r its decay rate under the friction γ = 1/τ: γ/2 when under-damped,
+            // γ/2 − √(γ²/4 − ω²) when over-damped, ω when critical (exact there)
+            let (omega, gamma) = (1.0 / (2.0 * critical), 1.0 / tau);
+            let rate = 0.5 * gamma - (0.25 * gamma * gamma - omega * omega).max(0.0).sqrt();
+            let rt = t.equilibrate_ps * rate;
+            let left = (1.0 + rt) * (-rt).exp();
             log.line(&format!(
-                "equilibrated {} ps with Langevin damping {tau:.2} ps (critical for the workpiece's slowest breathing \
-                 mode): {:.0} % of the thermal expansion's swing left{}",
+                "equilibrated {} ps with Langevin damping {tau:.2} ps ({}): about {:.0} % of the thermal expansion's \
+                 swing left{}",
                 t.equilibrate_ps,
+                if t.equilibrate_damping_ps.is_none() {
+                    "critical for the workpiece's slowest breathing mode".to_string()
+                } else {
+                    format!("critical would be {critical:.2} ps")
+                },
                 100.0 * left,
                 if left > 0.1 {
                     format!(
