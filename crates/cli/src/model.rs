@@ -14,6 +14,17 @@ use nanoindent_md::{Atoms, Eam, MdSystem, SimBox};
 /// thermostat of the run itself).
 const EQUILIBRATION_SEED: u64 = 0x5EED_0FE0_11B0;
 
+/// About what fraction of the slowest breathing mode's swing is left after `t_ps` of friction
+/// with damping time `tau_ps`, for a mode whose critical damping time is `critical_ps`:
+/// (1 + rt) e^(−rt) with r its decay rate under γ = 1/τ — γ/2 when under-damped,
+/// γ/2 − √(γ²/4 − ω²) when over-damped, ω when critical (exact there).
+pub fn breathing_swing_left(t_ps: f64, tau_ps: f64, critical_ps: f64) -> f64 {
+    let (omega, gamma) = (1.0 / (2.0 * critical_ps), 1.0 / tau_ps);
+    let rate = 0.5 * gamma - (0.25 * gamma * gamma - omega * omega).max(0.0).sqrt();
+    let rt = t_ps * rate;
+    (1.0 + rt) * (-rt).exp()
+}
+
 /// The contact law with its parameters.
 #[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
 pub enum ContactLaw {

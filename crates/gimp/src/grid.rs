@@ -15,6 +15,9 @@
 
 use nanoindent_core::{Sym2, Vec2};
 
+/// Fewest nodes of one thread's share of a per-node loop.
+pub(crate) const NODE_CHUNK: usize = 4096;
+
 /// The geometry of a uniform grid of `nx` × `ny` nodes at spacing `h` (Å) from `origin`;
 /// periodic directions wrap node nx to node 0 (then nx·h is the period).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -330,11 +333,10 @@ impl Grid {
     /// Zeroes mass, momentum and force.
     pub fn reset(&mut self) {
         use rayon::prelude::*;
-        const CHUNK: usize = 4096;
-        self.mass.par_iter_mut().with_min_len(CHUNK).for_each(|m| *m = 0.0);
-        self.momentum.par_iter_mut().with_min_len(CHUNK).for_each(|p| *p = Vec2::ZERO);
-        self.force.par_iter_mut().with_min_len(CHUNK).for_each(|f| *f = Vec2::ZERO);
-        self.stress_mass.par_iter_mut().with_min_len(CHUNK).for_each(|s| *s = Sym2::ZERO);
+        self.mass.par_iter_mut().with_min_len(NODE_CHUNK).for_each(|m| *m = 0.0);
+        self.momentum.par_iter_mut().with_min_len(NODE_CHUNK).for_each(|p| *p = Vec2::ZERO);
+        self.force.par_iter_mut().with_min_len(NODE_CHUNK).for_each(|f| *f = Vec2::ZERO);
+        self.stress_mass.par_iter_mut().with_min_len(NODE_CHUNK).for_each(|s| *s = Sym2::ZERO);
     }
 }
 

@@ -17,11 +17,9 @@
 /// Fewest points a thread takes in one go in the per-point loops (a coupled model's continuum
 /// has a few thousand points: larger pieces would leave one thread idle).
 const POINT_CHUNK: usize = 512;
-/// Fewest nodes of one thread's share of a per-node loop.
-const NODE_CHUNK: usize = 4096;
 
 use crate::composite::{Weight, composite_weights, remapped_tensor_weights, within_one_level};
-use crate::grid::{Grid, Level, NodeKind};
+use crate::grid::{Grid, Level, NODE_CHUNK, NodeKind};
 use crate::material::{Hyperelastic, LinearElastic};
 use crate::points::Points;
 use crate::weights::stencil;

@@ -490,13 +490,7 @@ pub fn run(a: RunArgs) -> Result<()> {
             let t = &cfg.temperature;
             let critical = model.breathing_damping_ps(&cfg);
             let tau = t.equilibrate_damping_ps.unwrap_or(critical);
-            // what is left of the slowest mode's swing after the equilibration, (1 + rt) e^(−rt)
-            // with r its decay rate under the friction γ = 1/τ: γ/2 when under-damped,
-            // γ/2 − √(γ²/4 − ω²) when over-damped, ω when critical (exact there)
-            let (omega, gamma) = (1.0 / (2.0 * critical), 1.0 / tau);
-            let rate = 0.5 * gamma - (0.25 * gamma * gamma - omega * omega).max(0.0).sqrt();
-            let rt = t.equilibrate_ps * rate;
-            let left = (1.0 + rt) * (-rt).exp();
+            let left = crate::model::breathing_swing_left(t.equilibrate_ps, tau, critical);
             log.line(&format!(
                 "equilibrated {} ps with Langevin damping {tau:.2} ps ({}): about {:.0} % of the thermal expansion's \
                  swing left{}",
