@@ -311,6 +311,13 @@ pub struct Coupling {
     /// back.
     #[serde(default)]
     pub passing: Passing,
+    /// Give the continuum the thermal expansion of the atoms: at an initial temperature above
+    /// 0 K, every material point carries the thermal stress of the lattice at that temperature
+    /// (measured by a short MD run of a periodic crystal before the equilibration), so that the
+    /// continuum expands with the hot MD region instead of holding it at its 0 K size (false:
+    /// the paper's scheme, a continuum of the 0 K lattice).
+    #[serde(default = "default_true")]
+    pub continuum_thermal_expansion: bool,
 }
 
 /// `coupling.passing`: how the atoms and the continuum take up a dislocation passed between them.
@@ -359,6 +366,7 @@ impl Default for Coupling {
             detection_tolerance: default_detection_tolerance(),
             return_after_held_ps: default_return_after_held(),
             passing: Passing::default(),
+            continuum_thermal_expansion: true,
         }
     }
 }

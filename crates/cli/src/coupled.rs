@@ -1101,6 +1101,53 @@ mod tests {
         assert!((t - 300.0).abs() < 30.0 && ke < 20.0, "{t} K, {ke} eV");
     }
 
+    /// The rise of the top row of `small` at 300 K over its relaxed 0 K height (mean over 20 ps
+    /// after 10 ps of equilibration), Å, and the rise a free thermal strain of the workpiece
+    /// predicts.
+    fn thermal_rise(thermal_expansion: bool) -> (f64, f64) {
+        let text = format!(
+            "method = \"coupled\"\n[workpiece]\nwidth_nm = 20.0\nheight_nm = 12.0\n[md]\nregion_width_nm = 8.0\nregion_height_nm = 6.0\n[gimp]\nlevels = 2\n[coupling]\ncontinuum_thermal_expansion = {thermal_expansion}\n[temperature]\ninitial_K = 300.0\nequilibrate_ps = 10.0\n[run]\nduration_ps = 20.0\n"
+        );
+        let cfg = Config::parse("test", &text, &[]).unwrap();
+        let (mut model, _) = build(&cfg).unwrap();
+        let relaxed = model.prepare(&cfg).unwrap();
+        let mut contact = ForceContact::new(model.sys.atoms.len());
+        let mut sum = 0.0;
+        let frames = 10_000;
+        for _ in 0..frames {
+            step(&mut model, &mut contact).unwrap();
+            sum += model.top_row_heights().0;
+        }
+        // the periodic sides hold the width, the top is free: ε_yy = ε_th (1 + C12/C11) over
+        // the workpiece's height
+        let s = model.coupling.as_ref().unwrap().solver.thermal_stress();
+        let lat = &model.lattice;
+        let strain = if thermal_expansion {
+            -0.5 * (s.xx + s.yy) / (lat.c11 + lat.c12)
+        } else {
+            let eam = &model.sys.forces.eam;
+            let run = nanoindent_md::thermal_stress::ThermalStressRun::default();
+            let s = nanoindent_md::thermal_stress::lattice_thermal_stress(eam, lat.r0_a, 300.0, 1, run).unwrap();
+            -0.5 * (s.xx + s.yy) / (lat.c11 + lat.c12)
+        };
+        let height = cfg.workpiece.height_nm * nanoindent_core::units::NM_TO_A;
+        (sum / frames as f64 - relaxed, strain * (1.0 + lat.c12 / lat.c11) * height)
+    }
+
+    #[test]
+    fn with_the_thermal_stress_the_continuum_expands_with_the_hot_atoms() {
+        let (rise, free) = thermal_rise(true);
+        let (rise_cold, _) = thermal_rise(false);
+        println!(
+            "top row at 300 K over its 0 K height: {rise:.3} Å with the continuum's thermal expansion, \
+             {rise_cold:.3} Å without; a free thermal strain gives {free:.3} Å"
+        );
+        // the workpiece rises as a hot crystal free to expand would; a continuum of the 0 K
+        // lattice holds it lower (measured 0.56, 0.25 and 0.62 Å)
+        assert!((rise - free).abs() < 0.15 * free, "{rise} Å against {free} Å");
+        assert!(rise_cold < 0.7 * free, "without: {rise_cold} Å against {free} Å");
+    }
+
     #[test]
     fn an_elastic_pulse_leaves_the_md_region_into_the_continuum() {
         // half-widths 8 and 16 Å: dominant wavelengths 4.4 × that, 15 and 29 cells of r0

@@ -6,6 +6,7 @@ use nanoindent_core::units::{FORCE_OVER_MASS_TO_A_PER_PS2, M_PER_S_TO_A_PER_PS, 
 use nanoindent_core::{Motion, Shape, Stage, StageEnd, Vec2};
 use nanoindent_md::cauchy_born::{LatticeProperties, lattice_properties};
 use nanoindent_md::minimize::{MinimizeReport, fire};
+use nanoindent_md::thermal_stress::{ThermalStressRun, lattice_thermal_stress};
 use nanoindent_md::thermostat::Thermostat;
 use nanoindent_md::velocity::create_velocities;
 use nanoindent_md::{Atoms, Eam, MdSystem, SimBox};
@@ -225,6 +226,17 @@ impl MdModel {
         let t = &cfg.temperature;
         create_velocities(&mut self.sys.atoms, t.initial_k, t.seed);
         self.sys.compute_forces();
+        if t.initial_k > 0.0
+            && cfg.coupling.continuum_thermal_expansion
+            && let Some(c) = self.coupling.as_mut()
+        {
+            // the continuum of the 0 K constants would hold the hot MD region at its 0 K size
+            // (and pull it back there); the lattice's thermal stress lets it expand
+            let run = ThermalStressRun::default();
+            let stress = lattice_thermal_stress(&self.sys.forces.eam, self.lattice.r0_a, t.initial_k, t.seed, run)
+                .context("measuring the lattice's thermal stress")?;
+            c.solver.set_thermal_stress(stress);
+        }
         if t.equilibrate_ps > 0.0 && t.initial_k > 0.0 {
             // Thermalise without the indenter (a coupled model with its continuum, which takes
             // up the thermal expansion of the MD region). The thermal pressure that appears in

@@ -127,6 +127,10 @@ pub struct Solver {
     pub node_damping: Vec<f64>,
     /// Map the point stresses to the nodes every step, for `stress_at`.
     pub track_nodal_stress: bool,
+    /// A stress every point carries on top of its elastic one, eV/Å² per layer: the thermal
+    /// stress of hot atoms held at the 0 K lattice (compressive), so that a continuum coupled
+    /// to them expands with them. Set it with [`Solver::set_thermal_stress`].
+    thermal_stress: Sym2,
     /// Extra velocities of some nodes for the contact test (global node, Å/ps, sorted by node):
     /// the contact then holds the node's velocity plus this one out of the indenter (the
     /// superposition method puts the dislocations' own surface velocity here).
@@ -166,6 +170,7 @@ impl Solver {
             viscosity_a2_per_ps: 0.0,
             node_damping: Vec::new(),
             track_nodal_stress: false,
+            thermal_stress: Sym2::ZERO,
             contact_velocity_offset: Vec::new(),
         }
     }
@@ -532,6 +537,19 @@ impl Solver {
     }
 
     /// Stress, deformation gradient and area from the nodal velocities `grid.velocity`.
+    /// Sets the stress every point carries on top of its elastic one (eV/Å² per layer; see
+    /// the field `thermal_stress`): the points' stresses change by the difference at once.
+    pub fn set_thermal_stress(&mut self, stress: Sym2) {
+        let change = stress - self.thermal_stress;
+        self.thermal_stress = stress;
+        self.points.stress.par_iter_mut().with_min_len(POINT_CHUNK).for_each(|s| *s += change);
+    }
+
+    /// The stress every point carries on top of its elastic one, eV/Å² per layer.
+    pub fn thermal_stress(&self) -> Sym2 {
+        self.thermal_stress
+    }
+
     fn update_stress(&mut self, dt: f64) {
         let (grid, irr) = (&self.grid, &self.irregular);
         let levels = &grid.levels;
@@ -540,6 +558,7 @@ impl Solver {
         let hyper = self.hyperelastic.as_deref();
         // viscous stress per unit strain rate, eV/Å² · ps
         let eta2 = 2.0 * mat.density * self.viscosity_a2_per_ps * nanoindent_core::units::MVV_TO_EV;
+        let thermal = self.thermal_stress;
         let pts = &mut self.points;
         pts.stress
             .par_iter_mut()
@@ -562,7 +581,7 @@ impl Solver {
                 *area = f.determinant() * a0;
                 let viscous = if eta2 > 0.0 { Sym2::sym(l) * eta2 } else { Sym2::ZERO };
                 match hyper {
-                    Some(h) => *sig = h.energy_and_stress(*f).1 + viscous,
+                    Some(h) => *sig = h.energy_and_stress(*f).1 + viscous + thermal,
                     None => *sig += mat.stress_increment(de) + (viscous - *visc),
                 }
                 *visc = viscous;

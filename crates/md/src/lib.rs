@@ -20,6 +20,7 @@ pub mod neighbor;
 mod parallel;
 pub mod simbox;
 pub mod system;
+pub mod thermal_stress;
 pub mod thermostat;
 pub mod velocity;
 

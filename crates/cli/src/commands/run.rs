@@ -487,6 +487,21 @@ pub fn run(a: RunArgs) -> Result<()> {
                 "thermalised at {} K: depth zero at the top row's mean height y = {:.4} Å, the tip starts {:.3} Å above it; {} steps",
                 cfg.temperature.initial_k, model.surface_y, -model.motion.depth_a, total_steps
             ))?;
+            if let Some(c) = model.coupling.as_ref() {
+                let s = c.solver.thermal_stress();
+                if s != nanoindent_core::Sym2::ZERO {
+                    let lat = &model.lattice;
+                    log.line(&format!(
+                        "the continuum takes the atoms' thermal expansion: the lattice's thermal stress at {} K, \
+                         σxx = {:.4e}, σyy = {:.4e} eV/Å² per layer (a free thermal strain of {:.3} %), is added to every \
+                         material point's",
+                        cfg.temperature.initial_k,
+                        s.xx,
+                        s.yy,
+                        -50.0 * (s.xx + s.yy) / (lat.c11 + lat.c12)
+                    ))?;
+                }
+            }
             let t = &cfg.temperature;
             let critical = model.breathing_damping_ps(&cfg);
             let tau = t.equilibrate_damping_ps.unwrap_or(critical);
