@@ -12,9 +12,10 @@ pub const DROP_NOISE_FACTOR: f64 = 3.0;
 /// it, 0.1 nN, and [`DROP_NOISE_FACTOR`] times the noise of the samples so far. The noise is
 /// estimated from the median of the samples' absolute second differences (for white noise of
 /// standard deviation σ on a smooth curve, 0.6745 √6 σ; the median leaves out the few kinks of
-/// real events): at 0 K it is far below the other two bounds, at 300 K it keeps the thermal
-/// scatter of small loads from counting. Returns the index of that maximum (the peak before the
-/// drop).
+/// real events; counted from the first sample in contact, as the zero loads before it would
+/// make the noise look like none): at 0 K it is far below the other two bounds, at 300 K it
+/// keeps the thermal scatter of small loads from counting. Returns the index of that maximum
+/// (the peak before the drop).
 pub fn first_load_drop(depths_a: &[f64], loads_nn: &[f64]) -> Option<usize> {
     let n = depths_a.len().min(loads_nn.len());
     let mut smooth = Vec::with_capacity(n);
@@ -31,11 +32,12 @@ pub fn first_load_drop(depths_a: &[f64], loads_nn: &[f64]) -> Option<usize> {
         }
         smooth.push(sum / (hi - lo) as f64);
     }
-    // the absolute second differences so far, sorted
+    // the absolute second differences so far, from the first sample in contact, sorted
+    let contact = loads_nn[..n].iter().position(|&l| l != 0.0).unwrap_or(n);
     let mut second: Vec<f64> = Vec::with_capacity(n);
     let mut best = 0usize;
     for k in 0..n {
-        if k >= 2 {
+        if k >= contact + 2 {
             let d2 = (loads_nn[k - 2] - 2.0 * loads_nn[k - 1] + loads_nn[k]).abs();
             let at = second.partition_point(|&v| v < d2);
             second.insert(at, d2);
@@ -82,6 +84,18 @@ mod tests {
             l[best] - l[j] > (0.05 * l[best]).max(0.1)
         });
         assert!(scatter_first, "the test's noise would fool the old criterion");
+    }
+
+    #[test]
+    fn the_zero_loads_before_contact_do_not_hide_the_noise() {
+        // a noisy rise sampled every 0.072 Å (every 0.1 ps at 72 m/s) after 2 Å of approach
+        // with no load (the tip starts clear of a thermalised surface, and the surface moves):
+        // the zeros must not count as noise-free samples
+        let mut rng = crate::rng::Stream::new(7, 0);
+        let d: Vec<f64> = (0..90).map(|k| 0.072 * k as f64 - 2.0).collect();
+        let l: Vec<f64> =
+            d.iter().map(|&x| if x <= 0.0 { 0.0 } else { (2.0 * x + rng.normal_pair().0).max(0.0) }).collect();
+        assert_eq!(first_load_drop(&d, &l), None, "{l:?}");
     }
 
     /// The number of samples of `d` below `x`.
