@@ -1101,9 +1101,9 @@ mod tests {
         assert!((t - 300.0).abs() < 30.0 && ke < 20.0, "{t} K, {ke} eV");
     }
 
-    /// The rise of the top row of `small` at 300 K over its relaxed 0 K height (mean over 20 ps
-    /// after 10 ps of equilibration), Å, and the rise a free thermal strain of the workpiece
-    /// predicts.
+    /// The rise of the top row of a 20 nm × 12 nm coupled model (`small`'s geometry) at 300 K
+    /// over its relaxed 0 K height (mean over 20 ps after 10 ps of equilibration), Å, and the
+    /// rise a free thermal strain of the workpiece predicts.
     fn thermal_rise(thermal_expansion: bool) -> (f64, f64) {
         let text = format!(
             "method = \"coupled\"\n[workpiece]\nwidth_nm = 20.0\nheight_nm = 12.0\n[md]\nregion_width_nm = 8.0\nregion_height_nm = 6.0\n[gimp]\nlevels = 2\n[coupling]\ncontinuum_thermal_expansion = {thermal_expansion}\n[temperature]\ninitial_K = 300.0\nequilibrate_ps = 10.0\n[run]\nduration_ps = 20.0\n"
