@@ -1103,7 +1103,8 @@ mod tests {
 
     /// The rise of the top row of a 20 nm × 12 nm coupled model (`small`'s geometry) at 300 K
     /// over its relaxed 0 K height (mean over 20 ps after 10 ps of equilibration), Å, and the
-    /// rise a free thermal strain of the workpiece predicts.
+    /// rise a free thermal strain of the workpiece predicts (0 without the continuum's thermal
+    /// stress).
     fn thermal_rise(thermal_expansion: bool) -> (f64, f64) {
         let text = format!(
             "method = \"coupled\"\n[workpiece]\nwidth_nm = 20.0\nheight_nm = 12.0\n[md]\nregion_width_nm = 8.0\nregion_height_nm = 6.0\n[gimp]\nlevels = 2\n[coupling]\ncontinuum_thermal_expansion = {thermal_expansion}\n[temperature]\ninitial_K = 300.0\nequilibrate_ps = 10.0\n[run]\nduration_ps = 20.0\n"
@@ -1122,14 +1123,7 @@ mod tests {
         // the workpiece's height
         let s = model.coupling.as_ref().unwrap().solver.thermal_stress();
         let lat = &model.lattice;
-        let strain = if thermal_expansion {
-            -0.5 * (s.xx + s.yy) / (lat.c11 + lat.c12)
-        } else {
-            let eam = &model.sys.forces.eam;
-            let run = nanoindent_md::thermal_stress::ThermalStressRun::default();
-            let s = nanoindent_md::thermal_stress::lattice_thermal_stress(eam, lat.r0_a, 300.0, 1, run).unwrap();
-            -0.5 * (s.xx + s.yy) / (lat.c11 + lat.c12)
-        };
+        let strain = nanoindent_md::thermal_stress::free_thermal_strain(s, lat);
         let height = cfg.workpiece.height_nm * nanoindent_core::units::NM_TO_A;
         (sum / frames as f64 - relaxed, strain * (1.0 + lat.c12 / lat.c11) * height)
     }

@@ -7,6 +7,7 @@
 //! size; adding this stress to the continuum's makes it take the atoms' thermal expansion.
 
 use crate::atoms::Atoms;
+use crate::cauchy_born::LatticeProperties;
 use crate::eam::Eam;
 use crate::forces::ForceOptions;
 use crate::neighbor::NeighborError;
@@ -93,6 +94,13 @@ pub fn lattice_thermal_stress(
     Ok(sum * (1.0 / sample as f64))
 }
 
+/// The strain by which a crystal of `lattice`'s constants, free in the plane, relieves the
+/// isotropic part of `stress` (eV/Å² per layer): −(σxx + σyy) / (2 (C11 + C12)); for the thermal
+/// stress, the free thermal strain.
+pub fn free_thermal_strain(stress: Sym2, lattice: &LatticeProperties) -> f64 {
+    -0.5 * (stress.xx + stress.yy) / (lattice.c11 + lattice.c12)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -107,7 +115,7 @@ mod tests {
         let cold = lattice_thermal_stress(&eam, lat.r0_a, 0.0, 1, run).unwrap();
         let s150 = lattice_thermal_stress(&eam, lat.r0_a, 150.0, 1, run).unwrap();
         let s300 = lattice_thermal_stress(&eam, lat.r0_a, 300.0, 2, run).unwrap();
-        let thermal_strain = |s: Sym2| -0.5 * (s.xx + s.yy) / (lat.c11 + lat.c12);
+        let thermal_strain = |s: Sym2| free_thermal_strain(s, &lat);
         println!(
             "0 K {cold:?}; 150 K {s150:?} (strain {:.2e}); 300 K {s300:?} (strain {:.2e})",
             thermal_strain(s150),

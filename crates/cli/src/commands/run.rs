@@ -490,7 +490,6 @@ pub fn run(a: RunArgs) -> Result<()> {
             if let Some(c) = model.coupling.as_ref() {
                 let s = c.solver.thermal_stress();
                 if s != nanoindent_core::Sym2::ZERO {
-                    let lat = &model.lattice;
                     log.line(&format!(
                         "the continuum takes the atoms' thermal expansion: the lattice's thermal stress at {} K, \
                          σxx = {:.4e}, σyy = {:.4e} eV/Å² per layer (a free thermal strain of {:.3} %), is added to every \
@@ -498,7 +497,7 @@ pub fn run(a: RunArgs) -> Result<()> {
                         cfg.temperature.initial_k,
                         s.xx,
                         s.yy,
-                        -50.0 * (s.xx + s.yy) / (lat.c11 + lat.c12)
+                        100.0 * nanoindent_md::thermal_stress::free_thermal_strain(s, &model.lattice)
                     ))?;
                 }
             }
