@@ -317,9 +317,13 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
                 && zones.depth(g.node_position(n)) < inner_to
         })
         .collect();
+    // (their points move with them: PIC, see `Solver::pic_nodes`)
+    let mut pic = vec![false; g.node_count()];
     for &n in &inner_nodes {
         g.fixed[n] = true;
+        pic[n] = true;
     }
+    solver.pic_nodes = pic;
 
     let n_nodes = solver.grid.node_count();
     let n_fit = fit_atoms.len();

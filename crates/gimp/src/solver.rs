@@ -6,8 +6,9 @@
 //!
 //! Common steps: weights at the current positions; particle-to-grid mass, momentum and internal
 //! force f_i = −Σ_p A_p σ_p·∇S_ip; nodal velocities (nodes below a small mass are left at rest);
-//! momentum update with fixed nodes at their prescribed velocity; grid-to-particle FLIP velocity and position
-//! update.
+//! momentum update with fixed nodes at their prescribed velocity; grid-to-particle FLIP velocity
+//! (PIC for the points on the nodes marked in `pic_nodes`) and position update; the strain
+//! increment from the velocity gradient at the middle of each point's path.
 //!
 //! On a grid of several levels, points first split when they have entered a finer level; a point
 //! whose 3 × 3 nodes are all free nodes of one level uses the tensor-product weights of that
@@ -135,6 +136,15 @@ pub struct Solver {
     /// the contact then holds the node's velocity plus this one out of the indenter (the
     /// superposition method puts the dislocations' own surface velocity here).
     pub contact_velocity_offset: Vec<(u32, Vec2)>,
+    /// Nodes of prescribed velocity whose points take the grid velocity (PIC) instead of the FLIP
+    /// increment (one entry per node, or empty for none): a prescribed node has its new velocity
+    /// already at the start of the step (v_new = v_old there), so FLIP never hands it to the
+    /// points on it. A coupled model marks the inner-zone nodes, which move with the atoms, so
+    /// that their points do too.
+    pub pic_nodes: Vec<bool>,
+    /// The point positions at the start of the step (scratch), Å.
+    #[serde(skip)]
+    x_start: Vec<Vec2>,
 }
 
 /// A rigid indenter for the continuum: shape, tip position at the end of the coming step, and
@@ -172,6 +182,8 @@ impl Solver {
             track_nodal_stress: false,
             thermal_stress: Sym2::ZERO,
             contact_velocity_offset: Vec::new(),
+            pic_nodes: Vec::new(),
+            x_start: Vec::new(),
         }
     }
 
@@ -396,6 +408,27 @@ impl Solver {
         }
     }
 
+    /// Grid to one point with stencil `s`: the FLIP increment Σ S (v_new − v_old), the grid
+    /// velocity Σ S v_new, and whether one of `pic` (`Solver::pic_nodes`; empty: none) carries
+    /// weight, in which case the point takes the grid velocity.
+    #[inline(always)]
+    fn grid_to_point(
+        levels: &[Level],
+        irr: &Irregular,
+        s: &Stencil,
+        v_new: &[Vec2],
+        v_old: &[Vec2],
+        pic: &[bool],
+    ) -> (Vec2, Vec2, bool) {
+        let (mut dv, mut vg, mut prescribed) = (Vec2::ZERO, Vec2::ZERO, false);
+        Self::for_nodes(levels, irr, s, |n, w, _| {
+            dv += (v_new[n] - v_old[n]) * w;
+            vg += v_new[n] * w;
+            prescribed |= w > 0.0 && pic.get(n).copied().unwrap_or(false);
+        });
+        (dv, vg, prescribed)
+    }
+
     /// The three node indices along one axis from `first` on a level of `n` nodes, wrapped when
     /// `periodic`; `usize::MAX` for a node outside a non-periodic level.
     #[inline(always)]
@@ -550,16 +583,24 @@ impl Solver {
         self.thermal_stress
     }
 
-    fn update_stress(&mut self, dt: f64) {
+    /// The stresses from the nodal velocities of the step. With `centred` (the points have moved
+    /// over the step, from `x_start`), the strain increment of a point whose stencil lies on one
+    /// level comes from the velocity gradient at the middle of its path, not at its start: summed
+    /// start-of-step increments exceed the strain of the motion by half its quadratic variation,
+    /// so that noisy nodal velocities (the thermal motion atoms hand to a coupled continuum) pump
+    /// a spurious expansion into the strains, which the midpoint cancels.
+    fn update_stress(&mut self, dt: f64, centred: bool) {
         let (grid, irr) = (&self.grid, &self.irregular);
         let levels = &grid.levels;
-        let vel = &grid.velocity;
+        let (vel, mass, cutoff) = (&grid.velocity, &grid.mass, self.mass_cutoff);
         let mat = self.material;
         let hyper = self.hyperelastic.as_deref();
         // viscous stress per unit strain rate, eV/Å² · ps
         let eta2 = 2.0 * mat.density * self.viscosity_a2_per_ps * nanoindent_core::units::MVV_TO_EV;
         let thermal = self.thermal_stress;
         let pts = &mut self.points;
+        let (x_now, x_start, half_width) = (&pts.x, &self.x_start, &pts.half_width);
+        let centred = centred && x_start.len() == x_now.len();
         pts.stress
             .par_iter_mut()
             .with_min_len(POINT_CHUNK)
@@ -568,18 +609,42 @@ impl Solver {
             .zip(pts.def_grad.par_iter_mut())
             .zip(pts.area.par_iter_mut())
             .zip(pts.area0.par_iter())
-            .zip(self.stencils.par_iter())
-            .for_each(|((((((sig, visc), eps), f), area), &a0), s)| {
-                let mut l = Mat2::ZERO;
-                Self::for_nodes(levels, irr, s, |n, _, grad| {
-                    let v = vel[n];
-                    l += Mat2::from_cols(v * grad.x, v * grad.y);
-                });
-                let de = Sym2::sym(l) * dt;
+            .zip(self.stencils.par_iter().enumerate())
+            .for_each(|((((((sig, visc), eps), f), area), &a0), (p, s))| {
+                let gradient = |st: &Stencil| {
+                    let mut l = Mat2::ZERO;
+                    Self::for_nodes(levels, irr, st, |n, _, grad| {
+                        let v = vel[n];
+                        l += Mat2::from_cols(v * grad.x, v * grad.y);
+                    });
+                    l
+                };
+                // the deformation gradient with the gradient at the start of the path (the exact
+                // Jacobian of the position update, which uses the start's weights); the strain
+                // increment with the one at its middle (Hughes & Winget's midpoint rule), on the
+                // same nodes and only if all of them carry mass (an empty node's velocity is no
+                // velocity of the material)
+                let l = gradient(s);
+                let mut l_mid = l;
+                if centred && s.irregular == REGULAR {
+                    let g = &levels[s.level as usize].shape;
+                    let x = (x_start[p] + x_now[p]) * 0.5;
+                    let (fx, wx) = stencil(x.x, g.origin.x, g.h, half_width[p]);
+                    let (fy, wy) = stencil(x.y, g.origin.y, g.h, half_width[p]);
+                    if [fx, fy] == s.first {
+                        let mid = Stencil { wx, wy, ..*s };
+                        let mut massive = true;
+                        Self::for_nodes(levels, irr, &mid, |n, _, _| massive &= mass[n] > cutoff);
+                        if massive {
+                            l_mid = gradient(&mid);
+                        }
+                    }
+                }
+                let de = Sym2::sym(l_mid) * dt;
                 *eps += de;
                 *f = (Mat2::IDENTITY + l * dt) * *f;
                 *area = f.determinant() * a0;
-                let viscous = if eta2 > 0.0 { Sym2::sym(l) * eta2 } else { Sym2::ZERO };
+                let viscous = if eta2 > 0.0 { Sym2::sym(l_mid) * eta2 } else { Sym2::ZERO };
                 match hyper {
                     Some(h) => *sig = h.energy_and_stress(*f).1 + viscous + thermal,
                     None => *sig += mat.stress_increment(de) + (viscous - *visc),
@@ -592,9 +657,10 @@ impl Solver {
     pub fn step(&mut self, dt: f64) {
         self.refine_points();
         self.compute_stencils();
+        self.x_start.clone_from(&self.points.x);
         if self.scheme == Scheme::Usf {
             self.map_momentum(false);
-            self.update_stress(dt);
+            self.update_stress(dt, false);
             self.map_forces();
         } else {
             // the stresses of the start of the step: forces in the same pass
@@ -626,6 +692,7 @@ impl Solver {
             grid.momentum.par_iter_mut().with_min_len(NODE_CHUNK).for_each(|p| *p = Vec2::ZERO);
             let (levels, v_old) = (&grid.levels, &grid.velocity);
             let vn = &v_new;
+            let pic = &self.pic_nodes;
             let pts = &mut self.points;
             let mass = &pts.mass;
             let (mom, pv, px, stencils) = (
@@ -636,16 +703,12 @@ impl Solver {
             );
             Self::for_points_striped(&self.stripes, irr, |p| {
                 let s = &stencils[p];
-                let (mut dv, mut vg) = (Vec2::ZERO, Vec2::ZERO);
-                Self::for_nodes(levels, irr, s, |n, w, _| {
-                    dv += (vn[n] - v_old[n]) * w;
-                    vg += vn[n] * w;
-                });
+                let (dv, vg, prescribed) = Self::grid_to_point(levels, irr, s, vn, v_old, pic);
                 // SAFETY: each point is visited once; stripes of one colour touch disjoint node
                 // rows (see STRIPE_ROWS).
                 unsafe {
                     let v = pv.get(p);
-                    *v += dv;
+                    *v = if prescribed { vg } else { *v + dv };
                     *px.get(p) += vg * dt;
                     let mv = *v * mass[p];
                     Self::for_nodes(levels, irr, s, |n, w, _| *mom.get(n) += mv * w);
@@ -653,7 +716,7 @@ impl Solver {
             });
         } else {
             let (levels, irr) = (&self.grid.levels, &self.irregular);
-            let v_old = &self.grid.velocity;
+            let (v_old, pic) = (&self.grid.velocity, &self.pic_nodes);
             let vn = &v_new;
             let pts = &mut self.points;
             pts.v
@@ -662,12 +725,8 @@ impl Solver {
                 .zip(pts.x.par_iter_mut())
                 .zip(self.stencils.par_iter())
                 .for_each(|((v, x), s)| {
-                    let (mut dv, mut vg) = (Vec2::ZERO, Vec2::ZERO);
-                    Self::for_nodes(levels, irr, s, |n, w, _| {
-                        dv += (vn[n] - v_old[n]) * w;
-                        vg += vn[n] * w;
-                    });
-                    *v += dv;
+                    let (dv, vg, prescribed) = Self::grid_to_point(levels, irr, s, vn, v_old, pic);
+                    *v = if prescribed { vg } else { *v + dv };
                     *x += vg * dt;
                 });
         }
@@ -675,11 +734,11 @@ impl Solver {
             Scheme::Usf => {}
             Scheme::Usl => {
                 std::mem::swap(&mut self.grid.velocity, &mut v_new);
-                self.update_stress(dt);
+                self.update_stress(dt, true);
             }
             Scheme::Musl => {
                 self.nodal_velocities();
-                self.update_stress(dt);
+                self.update_stress(dt, true);
             }
         }
         self.v_new = v_new;

@@ -1,5 +1,6 @@
 //! GIMP transfers conserve mass and momentum; a uniform translation is carried exactly; plane
-//! waves travel at c_L and c_T; free vibration conserves energy (MUSL).
+//! waves travel at c_L and c_T; free vibration conserves energy (MUSL); noisy prescribed nodal
+//! velocities leave no mean strain.
 
 use nanoindent_core::Vec2;
 use nanoindent_gimp::{Grid, LinearElastic, Points, Scheme, Solver};
@@ -199,4 +200,72 @@ fn prescribed_point_forces_deliver_their_impulse() {
     let got = s.points.momentum();
     // (nodes below the small-mass cutoff drop a few parts in 1e9 of it)
     assert!((got - expect).length() < 1e-7 * expect.length(), "{got} vs {expect}");
+}
+
+#[test]
+fn noisy_prescribed_nodal_velocities_pump_no_mean_strain_into_the_points() {
+    // every node of a periodic box fixed, its displacement drawn afresh each step (rms 0.01 Å
+    // per component, like the thermal noise atoms hand to a coupled continuum): the points'
+    // displacement field stays periodic and bounded, so its mean gradient, and the mean strain,
+    // are zero. Strain increments from the velocity gradient at the start of each point's path
+    // instead of its middle pump in an expansion of 1e-2 within these 1000 steps.
+    use nanoindent_core::rng::Stream;
+    for scheme in [Scheme::Musl, Scheme::Usl] {
+        let mut s = periodic_box(16, 16, 2.55);
+        s.scheme = scheme;
+        let n = s.grid.node_count();
+        s.grid.fixed.iter_mut().for_each(|f| *f = true);
+        let (dt, rms) = (0.01, 0.01);
+        let mut u = vec![Vec2::ZERO; n];
+        let mut rng = Stream::new(7, 0);
+        for _ in 0..1000 {
+            for (k, u) in u.iter_mut().enumerate() {
+                let (a, b) = rng.normal_pair();
+                let next = Vec2::new(a, b) * rms;
+                s.grid.fixed_velocity[k] = (next - *u) / dt;
+                *u = next;
+            }
+            s.step(dt);
+        }
+        let np = s.points.len() as f64;
+        let trace = s.points.strain.iter().map(|e| e.xx + e.yy).sum::<f64>() / np;
+        let stress = s.points.stress.iter().map(|e| e.xx + e.yy).sum::<f64>() / np;
+        eprintln!("{scheme:?}: mean trace of the strain {trace:.2e}, of the stress {stress:.2e} eV/Å²");
+        // (the strain of one step's displacement alone: ~1e-2 at a point, 4e-4 averaged)
+        assert!(trace.abs() < 5e-4, "{scheme:?}: {trace:.2e}");
+        let c = s.material.c11 + s.material.c12;
+        assert!((stress - c * trace).abs() < 1e-9, "{scheme:?}: the stress follows the strain");
+    }
+}
+
+#[test]
+fn points_on_nodes_of_prescribed_velocity_move_with_them() {
+    // every node of a periodic box prescribed a uniform velocity that changes each step and
+    // marked for PIC: the points move with it (velocity and position) and take no strain (with
+    // FLIP their velocities would stay at zero: v_new = v_old at prescribed nodes)
+    for scheme in [Scheme::Musl, Scheme::Usl, Scheme::Usf] {
+        let mut s = periodic_box(8, 8, 2.55);
+        s.scheme = scheme;
+        s.grid.fixed.iter_mut().for_each(|f| *f = true);
+        s.pic_nodes = vec![true; s.grid.node_count()];
+        let x0 = s.points.x.clone();
+        let (dt, mut shift) = (0.01, Vec2::ZERO);
+        for step in 0..200 {
+            let t = step as f64 * dt;
+            let v = Vec2::new(
+                0.5 * (std::f64::consts::TAU * t / 0.5).sin(),
+                -0.3 * (std::f64::consts::TAU * t / 0.3).cos(),
+            );
+            s.grid.fixed_velocity.iter_mut().for_each(|u| *u = v);
+            s.step(dt);
+            shift += v * dt;
+            for (k, p) in s.points.v.iter().enumerate() {
+                assert!((*p - v).length() < 1e-12, "{scheme:?}, step {step}: point {k} moves at {p}, the nodes at {v}");
+            }
+        }
+        for (k, x) in s.points.x.iter().enumerate() {
+            assert!((*x - x0[k] - shift).length() < 1e-10, "{scheme:?}: position of point {k}");
+            assert!(s.points.stress[k].norm() < 1e-12, "{scheme:?}: no stress from a translation");
+        }
+    }
 }
