@@ -1,6 +1,6 @@
 //! GIMP transfers conserve mass and momentum; a uniform translation is carried exactly; plane
 //! waves travel at c_L and c_T; free vibration conserves energy (MUSL); noisy prescribed nodal
-//! velocities leave no mean strain.
+//! velocities leave no mean strain; points on nodes marked for PIC move with them.
 
 use nanoindent_core::Vec2;
 use nanoindent_gimp::{Grid, LinearElastic, Points, Scheme, Solver};
