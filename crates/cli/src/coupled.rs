@@ -1146,6 +1146,55 @@ mod tests {
         assert!(rise_cold < 0.7 * free, "without: {rise_cold} Å against {free} Å");
     }
 
+    /// The paper-size coupled model of `scenarios/fig14_wedge_T300K.toml` at 300 K with the tip
+    /// kept clear and `sets` on top: the rise of its top row over its relaxed 0 K height at the
+    /// end of a 30 ps equilibration and as the mean over 15–20 ps after it, Å, and the rise a free
+    /// thermal strain of the periodic-sided workpiece predicts.
+    fn paper_size_rise(sets: &[&str]) -> (f64, f64, f64) {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/fig14_wedge_T300K.toml");
+        let text = std::fs::read_to_string(path).unwrap();
+        let mut all = vec![
+            "indenter.stages=[{velocity_m_per_s=1.0,to_depth_nm=0.0}]".to_string(),
+            "temperature.equilibrate_ps=30.0".to_string(),
+        ];
+        all.extend(sets.iter().map(|s| s.to_string()));
+        let cfg = Config::parse(path, &text, &all).unwrap();
+        let (mut model, _) = build(&cfg).unwrap();
+        let relaxed = model.prepare(&cfg).unwrap();
+        let start = model.top_row_heights().0 - relaxed;
+        let mut contact = ForceContact::new(model.sys.atoms.len());
+        let mut sum = 0.0;
+        for k in 0..10_000 {
+            step(&mut model, &mut contact).unwrap();
+            if k >= 7_500 {
+                sum += model.top_row_heights().0;
+            }
+        }
+        let s = model.coupling.as_ref().unwrap().solver.thermal_stress();
+        let lat = &model.lattice;
+        let strain = nanoindent_md::thermal_stress::free_thermal_strain(s, lat);
+        let height = cfg.workpiece.height_nm * nanoindent_core::units::NM_TO_A;
+        (start, sum / 2_500.0 - relaxed, strain * (1.0 + lat.c12 / lat.c11) * height)
+    }
+
+    #[test]
+    fn at_300_k_the_paper_size_model_keeps_its_thermal_expansion_with_the_fig14_coupling() {
+        // the paper's six-neighbour average and an incommunicado zone of 4 cutoffs let the
+        // thermal noise of the inner zone's velocities press the continuum under the MD region
+        // together: the top sinks by most of its thermal expansion within 20 ps of the end of the
+        // equilibration. The Fig. 14 scenarios' wider average and zone hold it up
+        let (start, held, free) = paper_size_rise(&[]);
+        let (start_paper, held_paper, _) =
+            paper_size_rise(&["coupling.averaging_radius_A=2.94", "coupling.incommunicado_width_A=22.0"]);
+        println!(
+            "top row over its 0 K height (free thermal rise {free:.2} Å): Fig. 14 coupling {start:.2} Å after \
+             the equilibration, {held:.2} Å 15-20 ps later; the paper's averaging and zone {start_paper:.2} Å, \
+             {held_paper:.2} Å"
+        );
+        assert!(held > 0.8 * free, "Fig. 14 coupling: {held} Å of {free} Å");
+        assert!(held_paper < 0.5 * free, "the paper's averaging and zone: {held_paper} Å of {free} Å");
+    }
+
     #[test]
     fn an_elastic_pulse_leaves_the_md_region_into_the_continuum() {
         // half-widths 8 and 16 Å: dominant wavelengths 4.4 × that, 15 and 29 cells of r0
