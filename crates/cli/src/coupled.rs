@@ -1123,13 +1123,18 @@ mod tests {
             step(&mut model, &mut contact).unwrap();
             sum += model.top_row_heights().0;
         }
-        // the periodic sides hold the width, the top is free: ε_yy = ε_th (1 + C12/C11) over
-        // the workpiece's height
+        (sum / frames as f64 - relaxed, free_thermal_rise(&model, &cfg))
+    }
+
+    /// The rise of the top of `model`'s workpiece that a free thermal strain at its continuum's
+    /// thermal stress predicts, Å: the periodic sides hold the width, the top is free, so
+    /// ε_yy = ε_th (1 + C12/C11) over the workpiece's height.
+    fn free_thermal_rise(model: &MdModel, cfg: &Config) -> f64 {
         let s = model.coupling.as_ref().unwrap().solver.thermal_stress();
         let lat = &model.lattice;
         let strain = nanoindent_md::thermal_stress::free_thermal_strain(s, lat);
         let height = cfg.workpiece.height_nm * nanoindent_core::units::NM_TO_A;
-        (sum / frames as f64 - relaxed, strain * (1.0 + lat.c12 / lat.c11) * height)
+        strain * (1.0 + lat.c12 / lat.c11) * height
     }
 
     #[test]
@@ -1170,11 +1175,7 @@ mod tests {
                 sum += model.top_row_heights().0;
             }
         }
-        let s = model.coupling.as_ref().unwrap().solver.thermal_stress();
-        let lat = &model.lattice;
-        let strain = nanoindent_md::thermal_stress::free_thermal_strain(s, lat);
-        let height = cfg.workpiece.height_nm * nanoindent_core::units::NM_TO_A;
-        (start, sum / 2_500.0 - relaxed, strain * (1.0 + lat.c12 / lat.c11) * height)
+        (start, sum / 2_500.0 - relaxed, free_thermal_rise(&model, &cfg))
     }
 
     #[test]

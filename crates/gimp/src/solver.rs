@@ -657,12 +657,13 @@ impl Solver {
     pub fn step(&mut self, dt: f64) {
         self.refine_points();
         self.compute_stencils();
-        self.x_start.clone_from(&self.points.x);
         if self.scheme == Scheme::Usf {
             self.map_momentum(false);
             self.update_stress(dt, false);
             self.map_forces();
         } else {
+            // (USL and MUSL take the strain increment at the middle of the points' paths)
+            self.x_start.clone_from(&self.points.x);
             // the stresses of the start of the step: forces in the same pass
             self.map_momentum(true);
         }
