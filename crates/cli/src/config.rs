@@ -296,6 +296,14 @@ pub struct Coupling {
     /// leaves the smooth motion of an indentation alone.
     #[serde(default = "default_continuum_viscosity", rename = "continuum_viscosity_A2_per_ps")]
     pub continuum_viscosity_a2_per_ps: f64,
+    /// Time constant of the material points' paths, ps: each point moves with the moving average
+    /// of its grid velocity over about this time (velocities, strains and stresses keep the
+    /// step's own), so that the atoms' thermal vibrations handed to the inner zone do not move
+    /// the points (points moved by that noise press the continuum under the MD region together).
+    /// Default: 0.5 ps at a finite `temperature.initial_K`, 0 at 0 K; 0: the points move with
+    /// each step's grid velocity.
+    #[serde(default, rename = "point_path_smoothing_ps", skip_serializing_if = "Option::is_none")]
+    pub point_path_smoothing_ps: Option<f64>,
     /// MD steps between checks of the detection band (0: no band).
     #[serde(default = "default_detection_every")]
     pub detection_every_steps: u64,
@@ -362,6 +370,7 @@ impl Default for Coupling {
             band_damping_per_ps: default_band_damping(),
             time_average_ps: 0.0,
             continuum_viscosity_a2_per_ps: default_continuum_viscosity(),
+            point_path_smoothing_ps: None,
             detection_every_steps: default_detection_every(),
             detection_tolerance: default_detection_tolerance(),
             return_after_held_ps: default_return_after_held(),
@@ -750,6 +759,12 @@ impl Config {
         self.gimp.points_per_direction.unwrap_or(if self.method == Method::Coupled { 1 } else { 2 })
     }
 
+    /// Time constant of a coupled continuum's point paths, ps: `coupling.point_path_smoothing_ps`,
+    /// or its default (0.5 ps at a finite initial temperature, 0 at 0 K).
+    pub fn point_path_smoothing_ps(&self) -> f64 {
+        self.coupling.point_path_smoothing_ps.unwrap_or(if self.temperature.initial_k > 0.0 { 0.5 } else { 0.0 })
+    }
+
     /// Parses TOML text (`origin` names it in errors) with `--set` overrides applied.
     pub fn parse(origin: &str, text: &str, sets: &[String]) -> Result<Config> {
         if sets.is_empty() {
@@ -907,6 +922,11 @@ impl Config {
                     "coupling.detection_tolerance = {}: must be above 0 and below 0.5 (half-way between no slip and a slip)",
                     c.detection_tolerance
                 );
+            }
+            if let Some(t) = c.point_path_smoothing_ps
+                && !(t.is_finite() && (0.0..=10.0).contains(&t))
+            {
+                bail!("coupling.point_path_smoothing_ps = {t}: must be between 0 and 10 ps");
             }
             if !(c.time_average_ps.is_finite() && (0.0..=10.0).contains(&c.time_average_ps)) {
                 bail!("coupling.time_average_ps = {}: must be between 0 and 10 ps", c.time_average_ps);

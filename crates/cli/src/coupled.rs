@@ -204,6 +204,7 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
     let mut solver = continuum.solver;
     solver.indenter = None;
     solver.viscosity_a2_per_ps = cfg.coupling.continuum_viscosity_a2_per_ps;
+    solver.path_smoothing_ps = cfg.point_path_smoothing_ps();
     let dt_c = cfg.gimp.md_steps_per_step as f64 * cfg.md.timestep_fs * 1e-3;
     if dt_c > solver.stable_dt() {
         anyhow::bail!(
@@ -1179,21 +1180,24 @@ mod tests {
     }
 
     #[test]
-    fn at_300_k_the_paper_size_model_keeps_its_thermal_expansion_with_the_fig14_coupling() {
-        // the paper's six-neighbour average and an incommunicado zone of 4 cutoffs let the
-        // thermal noise of the inner zone's velocities press the continuum under the MD region
-        // together: the top sinks by most of its thermal expansion within 20 ps of the end of the
-        // equilibration. The Fig. 14 scenarios' wider average and zone hold it up
-        let (start, held, free) = paper_size_rise(&[]);
-        let (start_paper, held_paper, _) =
-            paper_size_rise(&["coupling.averaging_radius_A=2.94", "coupling.incommunicado_width_A=22.0"]);
+    fn at_300_k_the_paper_size_model_keeps_its_thermal_expansion_with_smoothed_point_paths() {
+        // with the paper's six-neighbour average and an incommunicado zone of 4 cutoffs, the
+        // thermal noise of the inner zone's velocities moves the material points, and points
+        // moved by noise press the continuum under the MD region together: the top sinks by most
+        // of its thermal expansion within 20 ps of the end of the equilibration (measured: 2.67 Å
+        // after it, 0.76 Å 15-20 ps later, of a free rise of 2.99 Å). Points moving with their
+        // grid velocity averaged over 0.5 ps (the default at a finite temperature) hold it up
+        // (3.15 and 3.13 Å)
+        let paper = ["coupling.averaging_radius_A=2.94", "coupling.incommunicado_width_A=22.0"];
+        let (start, held, free) = paper_size_rise(&paper);
+        let (start_raw, held_raw, _) = paper_size_rise(&[paper[0], paper[1], "coupling.point_path_smoothing_ps=0.0"]);
         println!(
-            "top row over its 0 K height (free thermal rise {free:.2} Å): Fig. 14 coupling {start:.2} Å after \
-             the equilibration, {held:.2} Å 15-20 ps later; the paper's averaging and zone {start_paper:.2} Å, \
-             {held_paper:.2} Å"
+            "top row over its 0 K height (free thermal rise {free:.2} Å), the paper's averaging and zone: with \
+             smoothed point paths {start:.2} Å after the equilibration, {held:.2} Å 15-20 ps later; without \
+             {start_raw:.2} Å, {held_raw:.2} Å"
         );
-        assert!(held > 0.8 * free, "Fig. 14 coupling: {held} Å of {free} Å");
-        assert!(held_paper < 0.5 * free, "the paper's averaging and zone: {held_paper} Å of {free} Å");
+        assert!(held > 0.8 * free && held < 1.2 * free, "smoothed point paths: {held} Å of {free} Å");
+        assert!(held_raw < 0.5 * free, "unsmoothed point paths: {held_raw} Å of {free} Å");
     }
 
     #[test]

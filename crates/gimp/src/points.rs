@@ -9,6 +9,10 @@ pub struct Points {
     pub x: Vec<Vec2>,
     /// Velocities, Å/ps.
     pub v: Vec<Vec2>,
+    /// Velocities the positions move with, Å/ps: the grid velocity at each point in the last
+    /// step, or its moving average when the solver smooths the points' paths
+    /// ([`crate::Solver::path_smoothing_ps`]).
+    pub path_velocity: Vec<Vec2>,
     /// Masses, amu.
     pub mass: Vec<f64>,
     /// Initial areas, Å².
@@ -71,6 +75,7 @@ impl Points {
     pub fn push(&mut self, x: Vec2, mass: f64, area: f64, half_width: f64) {
         self.x.push(x);
         self.v.push(Vec2::ZERO);
+        self.path_velocity.push(Vec2::ZERO);
         self.mass.push(mass);
         self.area0.push(area);
         self.area.push(area);
@@ -86,7 +91,7 @@ impl Points {
 
     /// Splits point `p` into four children of half its half-width at the centres of its domain's
     /// quarters, one level finer: each has a quarter of the mass, area and external force, and
-    /// the parent's velocity, stress, strain and deformation gradient, so that mass, momentum,
+    /// the parent's velocities, stress, strain and deformation gradient, so that mass, momentum,
     /// area and the area-weighted stress are conserved. The first child takes index `p`, the
     /// others are appended.
     pub fn split(&mut self, p: usize) {
@@ -113,6 +118,7 @@ impl Points {
             self.surface.push(surface & edges);
             self.x.push(centre + *d);
             self.v.push(self.v[p]);
+            self.path_velocity.push(self.path_velocity[p]);
             self.mass.push(self.mass[p]);
             self.area0.push(self.area0[p]);
             self.area.push(self.area[p]);
@@ -138,6 +144,7 @@ impl Points {
         }
         filter(&mut self.x, &mask);
         filter(&mut self.v, &mask);
+        filter(&mut self.path_velocity, &mask);
         filter(&mut self.mass, &mask);
         filter(&mut self.area0, &mask);
         filter(&mut self.area, &mask);

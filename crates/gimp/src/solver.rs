@@ -142,6 +142,13 @@ pub struct Solver {
     /// points on it. A coupled model marks the inner-zone nodes, which move with the atoms, so
     /// that their points do too.
     pub pic_nodes: Vec<bool>,
+    /// Time constant τ of the points' paths, ps: each point moves with the exponential moving
+    /// average of the grid velocity it is given (weight Δt/τ per step), so that its path follows
+    /// motion slower than τ but not faster noise. A coupled continuum needs it at finite
+    /// temperature: the inner zone hands it the atoms' thermal motion, and points moved by that
+    /// noise press the continuum under the atoms together (`docs/validation.md`). Velocities, strains and stresses keep the grid's velocity of the
+    /// step. 0: the points move with the grid velocity of each step (standard MPM).
+    pub path_smoothing_ps: f64,
     /// The point positions at the start of the step (scratch), Å.
     #[serde(skip)]
     x_start: Vec<Vec2>,
@@ -183,6 +190,7 @@ impl Solver {
             thermal_stress: Sym2::ZERO,
             contact_velocity_offset: Vec::new(),
             pic_nodes: Vec::new(),
+            path_smoothing_ps: 0.0,
             x_start: Vec::new(),
         }
     }
@@ -696,10 +704,12 @@ impl Solver {
             let pic = &self.pic_nodes;
             let pts = &mut self.points;
             let mass = &pts.mass;
-            let (mom, pv, px, stencils) = (
+            let keep = Self::path_keep(self.path_smoothing_ps, dt);
+            let (mom, pv, px, ppath, stencils) = (
                 SharedMut::new(&mut grid.momentum),
                 SharedMut::new(&mut pts.v),
                 SharedMut::new(&mut pts.x),
+                SharedMut::new(&mut pts.path_velocity),
                 &self.stencils,
             );
             Self::for_points_striped(&self.stripes, irr, |p| {
@@ -710,7 +720,7 @@ impl Solver {
                 unsafe {
                     let v = pv.get(p);
                     *v = if prescribed { vg } else { *v + dv };
-                    *px.get(p) += vg * dt;
+                    *px.get(p) += Self::path_step(ppath.get(p), vg, keep) * dt;
                     let mv = *v * mass[p];
                     Self::for_nodes(levels, irr, s, |n, w, _| *mom.get(n) += mv * w);
                 }
@@ -719,16 +729,18 @@ impl Solver {
             let (levels, irr) = (&self.grid.levels, &self.irregular);
             let (v_old, pic) = (&self.grid.velocity, &self.pic_nodes);
             let vn = &v_new;
+            let keep = Self::path_keep(self.path_smoothing_ps, dt);
             let pts = &mut self.points;
             pts.v
                 .par_iter_mut()
                 .with_min_len(POINT_CHUNK)
                 .zip(pts.x.par_iter_mut())
+                .zip(pts.path_velocity.par_iter_mut())
                 .zip(self.stencils.par_iter())
-                .for_each(|((v, x), s)| {
+                .for_each(|(((v, x), path), s)| {
                     let (dv, vg, prescribed) = Self::grid_to_point(levels, irr, s, vn, v_old, pic);
                     *v = if prescribed { vg } else { *v + dv };
-                    *x += vg * dt;
+                    *x += Self::path_step(path, vg, keep) * dt;
                 });
         }
         match self.scheme {
@@ -743,6 +755,20 @@ impl Solver {
             }
         }
         self.v_new = v_new;
+    }
+
+    /// The share of its old path velocity a point keeps in a step of `dt` ps with the smoothing
+    /// time `smoothing_ps` (0: none, the path follows the grid velocity of the step).
+    fn path_keep(smoothing_ps: f64, dt: f64) -> f64 {
+        if smoothing_ps > 0.0 { (1.0 - dt / smoothing_ps).max(0.0) } else { 0.0 }
+    }
+
+    /// Updates a point's path velocity with the grid velocity `vg` of this step, keeping the share
+    /// `keep` of the old one, and returns it.
+    #[inline]
+    fn path_step(path: &mut Vec2, vg: Vec2, keep: f64) -> Vec2 {
+        *path = if keep > 0.0 { *path * keep + vg * (1.0 - keep) } else { vg };
+        *path
     }
 
     /// Rigid contact on the grid: a node with mass that lies inside the indenter (at its

@@ -1,6 +1,7 @@
 //! GIMP transfers conserve mass and momentum; a uniform translation is carried exactly; plane
 //! waves travel at c_L and c_T; free vibration conserves energy (MUSL); noisy prescribed nodal
-//! velocities leave no mean strain; points on nodes marked for PIC move with them.
+//! velocities leave no mean strain; points on nodes marked for PIC move with them; points whose
+//! paths are smoothed are not pressed together by a noisy band.
 
 use nanoindent_core::Vec2;
 use nanoindent_gimp::{Grid, LinearElastic, Points, Scheme, Solver};
@@ -267,5 +268,68 @@ fn points_on_nodes_of_prescribed_velocity_move_with_them() {
             assert!((*x - x0[k] - shift).length() < 1e-10, "{scheme:?}: position of point {k}");
             assert!(s.points.stress[k].norm() < 1e-12, "{scheme:?}: no stress from a translation");
         }
+    }
+}
+
+/// Mean strain trace of the free points within two cells of a band of noisy prescribed nodes
+/// and of those more than four cells from it, after `steps` steps of 0.01 ps of a periodic box
+/// with the coupled continuum's viscosity (30 Å²/ps), the points' paths smoothed over
+/// `smoothing_ps`.
+fn strain_beside_a_noisy_band(scheme: Scheme, smoothing_ps: f64, steps: usize) -> (f64, f64) {
+    use nanoindent_core::rng::Stream;
+    let (nx, ny, h) = (24, 8, 2.55);
+    let mut s = periodic_box(nx, ny, h);
+    s.scheme = scheme;
+    s.path_smoothing_ps = smoothing_ps;
+    s.viscosity_a2_per_ps = 30.0;
+    // node columns 10..=13 whose displacements are Ornstein–Uhlenbeck noise (rms 0.03 Å,
+    // correlation time 0.1 ps, like the thermal vibrations the inner zone of a coupled continuum
+    // hands it), their points taking the grid velocity (as the inner zone's do)
+    let in_band: Vec<bool> = (0..s.grid.node_count()).map(|n| (10..=13).contains(&s.grid.locate(n).1)).collect();
+    let nodes: Vec<usize> = (0..in_band.len()).filter(|&n| in_band[n]).collect();
+    s.pic_nodes = in_band;
+    for &n in &nodes {
+        s.grid.fixed[n] = true;
+    }
+    let (dt, rms, tau): (f64, f64, f64) = (0.01, 0.03, 0.1);
+    let keep = (-dt / tau).exp();
+    let kick = rms * (1.0 - keep * keep).sqrt();
+    let mut u = vec![Vec2::ZERO; nodes.len()];
+    let (lo, hi) = (10.0 * h, 13.0 * h);
+    let x0 = s.points.x.clone();
+    for step in 0..steps {
+        for (i, (u, &n)) in u.iter_mut().zip(&nodes).enumerate() {
+            let (a, b) = Stream::new(11, (step * nodes.len() + i) as u64).normal_pair();
+            let next = *u * keep + Vec2::new(a, b) * kick;
+            s.grid.fixed_velocity[n] = (next - *u) / dt;
+            *u = next;
+        }
+        s.step(dt);
+    }
+    let mean_trace = |within: &dyn Fn(f64) -> bool| {
+        let t: Vec<f64> =
+            (0..x0.len()).filter(|&k| within(x0[k].x)).map(|k| s.points.strain[k].xx + s.points.strain[k].yy).collect();
+        t.iter().sum::<f64>() / t.len() as f64
+    };
+    let near = mean_trace(&|x| (x < lo && x > lo - 2.0 * h) || (x > hi && x < hi + 2.0 * h));
+    let far = mean_trace(&|x| x < lo - 4.0 * h || x > hi + 4.0 * h);
+    (near, far)
+}
+
+#[test]
+fn points_moved_by_the_noise_of_a_band_press_the_continuum_together_unless_their_paths_are_smoothed() {
+    // the free points of the box should keep no mean strain (the band's displacements stay
+    // bounded). Moved by each step's grid velocity, which carries the band's noise, those beside
+    // the band take a compression of 0.7-1 % within 100 ps (0.3 % far from it); moved with
+    // their grid velocity averaged over 0.5 ps, a tenth of it (far from the band 0.16 %)
+    for scheme in [Scheme::Musl, Scheme::Usl] {
+        let (near_raw, far_raw) = strain_beside_a_noisy_band(scheme, 0.0, 10_000);
+        let (near, far) = strain_beside_a_noisy_band(scheme, 0.5, 10_000);
+        eprintln!(
+            "{scheme:?}: mean strain trace beside the band {near_raw:.2e} and far from it {far_raw:.2e}; \
+             with smoothed paths {near:.2e} and {far:.2e}"
+        );
+        assert!(near_raw < -5e-3, "{scheme:?}: the unsmoothed paths no longer compress the continuum: {near_raw:.2e}");
+        assert!(near.abs() < 2.5e-3 && far.abs() < 2.5e-3, "{scheme:?}: {near:.2e}, {far:.2e}");
     }
 }
