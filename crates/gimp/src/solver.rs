@@ -146,8 +146,9 @@ pub struct Solver {
     /// average of the grid velocity it is given (weight Δt/τ per step), so that its path follows
     /// motion slower than τ but not faster noise. A coupled continuum needs it at finite
     /// temperature: the inner zone hands it the atoms' thermal motion, and points moved by that
-    /// noise press the continuum under the atoms together (`docs/validation.md`). Velocities, strains and stresses keep the grid's velocity of the
-    /// step. 0: the points move with the grid velocity of each step (standard MPM).
+    /// noise press the continuum under the atoms together (`docs/validation.md`). Velocities,
+    /// strains and stresses keep the grid's velocity of the step. 0: the points move with the
+    /// grid velocity of each step (standard MPM).
     pub path_smoothing_ps: f64,
     /// The point positions at the start of the step (scratch), Å.
     #[serde(skip)]
@@ -694,6 +695,7 @@ impl Solver {
         });
         self.contact(&mut v_new, dt);
         // grid to points: FLIP velocity, positions with the new nodal velocities
+        let keep = Self::path_keep(self.path_smoothing_ps, dt);
         if self.scheme == Scheme::Musl {
             // and, in the same pass, the updated point momenta back to the grid (weights of the
             // start of the step)
@@ -704,7 +706,6 @@ impl Solver {
             let pic = &self.pic_nodes;
             let pts = &mut self.points;
             let mass = &pts.mass;
-            let keep = Self::path_keep(self.path_smoothing_ps, dt);
             let (mom, pv, px, ppath, stencils) = (
                 SharedMut::new(&mut grid.momentum),
                 SharedMut::new(&mut pts.v),
@@ -729,7 +730,6 @@ impl Solver {
             let (levels, irr) = (&self.grid.levels, &self.irregular);
             let (v_old, pic) = (&self.grid.velocity, &self.pic_nodes);
             let vn = &v_new;
-            let keep = Self::path_keep(self.path_smoothing_ps, dt);
             let pts = &mut self.points;
             pts.v
                 .par_iter_mut()
