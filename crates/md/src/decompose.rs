@@ -2,11 +2,12 @@
 //!
 //! The neighbour list cuts the box into horizontal stripes (see [`crate::neighbor`]); a stripe's
 //! pairs write to its own atoms and to those of the next stripe. A process owns a contiguous range
-//! of stripes, chosen so that every process has about the same number of atoms, and computes the
-//! pairs of its stripes and of the stripe before them (whose pairs reach into its first stripe).
-//! Its own atoms then receive exactly the contributions, in exactly the order, that a single
-//! process would give them, so the results are the same bits with any number of processes. Each
-//! process hands the per-atom results of its own atoms to all others.
+//! of stripes, chosen so that every process has about the same number of pairs to compute, and
+//! computes the pairs of its stripes and of the stripe before them (whose pairs reach into its
+//! first stripe). Its own atoms then receive exactly the contributions, in exactly the order, that
+//! a single process would give them, so the results are the same bits with any number of
+//! processes. Each process hands the per-atom results of its own atoms (or, where the others need
+//! no more, of its first and last stripe only) to all others.
 
 use crate::neighbor::NeighborList;
 use nanoindent_core::comm::Comm;
@@ -21,10 +22,58 @@ pub struct StripeShare {
     pub stripe_bounds: Vec<usize>,
     /// The stripe before this process's own ones, computed as well (if another rank owns it).
     pub before: Option<usize>,
+    /// The stripe after this process's own ones (if another rank owns it), into which the pairs
+    /// of its last stripe reach.
+    pub after: Option<usize>,
     /// The list build this share was made for ([`NeighborList::builds`]).
     pub builds: u64,
     /// Atoms of that list.
     pub atoms: usize,
+}
+
+/// Which of its atoms a process hands to the others in an [`Exchange`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Part {
+    /// All the atoms of its stripes.
+    All,
+    /// The atoms of its first and last stripe: all that the neighbouring processes' pair work
+    /// reads of another process's atoms.
+    Boundary,
+}
+
+/// The stripe bounds of `size` ranks for stripes of pair counts `work` (`before(s)`: the stripe
+/// whose pairs reach into s), such that the largest share of pairs — own stripes and the stripe
+/// before them — is as small as a greedy cut from the first stripe can make it.
+fn balanced_bounds(work: &[u64], size: usize, before: impl Fn(usize) -> Option<usize>) -> Vec<usize> {
+    let n = work.len();
+    // the greedy cut for a largest share `cap`: each rank takes stripes while its share fits
+    let cut = |cap: u64| -> Option<Vec<usize>> {
+        let mut bounds = vec![0];
+        let mut s = 0;
+        for _ in 0..size {
+            let start = s;
+            let mut share = 0;
+            while s < n {
+                let extra = if s == start { before(s).map_or(0, |b| work[b]) } else { 0 };
+                if share + extra + work[s] > cap && s > start {
+                    break;
+                }
+                share += extra + work[s];
+                s += 1;
+            }
+            bounds.push(s);
+        }
+        (s == n).then_some(bounds)
+    };
+    let total: u64 = work.iter().sum();
+    let (mut lo, mut hi) = (0, 2 * total + 1);
+    // the smallest cap whose cut leaves no stripe over (it exists: a cap of 2·total fits all in
+    // the first rank)
+    while lo < hi {
+        let mid = lo + (hi - lo) / 2;
+        if cut(mid).is_some() { hi = mid } else { lo = mid + 1 }
+    }
+    cut(lo).expect("a cap of twice the total fits")
 }
 
 impl StripeShare {
@@ -33,16 +82,23 @@ impl StripeShare {
         let offsets = nl.stripe_offsets();
         let n_stripes = nl.stripe_count();
         let n_atoms = offsets.last().copied().unwrap_or(0) as usize;
-        let stripe_bounds: Vec<usize> = (0..=size)
-            .map(|r| match r {
-                _ if r == size => n_stripes,
-                // the first stripe at which r/size of the atoms lie below
-                _ => (0..=n_stripes).find(|&s| offsets[s] as usize * size >= r * n_atoms).unwrap_or(n_stripes),
+        let atoms = nl.stripe_atoms();
+        let work: Vec<u64> = (0..n_stripes)
+            .map(|s| {
+                let stripe = &atoms[offsets[s] as usize..offsets[s + 1] as usize];
+                // the pairs of the stripe, and one unit per atom for its own loop
+                stripe.iter().map(|&i| nl.entry_range(i as usize).len() as u64 + 1).sum()
             })
             .collect();
+        let stripe_bounds = balanced_bounds(&work, size, |s| nl.stripe_before(s));
         let own = stripe_bounds[rank]..stripe_bounds[rank + 1];
         let before = if own.is_empty() { None } else { nl.stripe_before(own.start).filter(|s| !own.contains(s)) };
-        StripeShare { rank, stripe_bounds, before, builds: nl.builds, atoms: n_atoms }
+        let after = if own.is_empty() {
+            None
+        } else {
+            (0..n_stripes).find(|&t| nl.stripe_before(t) == Some(own.end - 1)).filter(|t| !own.contains(t))
+        };
+        StripeShare { rank, stripe_bounds, before, after, builds: nl.builds, atoms: n_atoms }
     }
 
     /// True if this share was made for `nl` as it is now, among `size` processes.
@@ -64,11 +120,32 @@ impl StripeShare {
         self.stripes_of(self.rank).contains(&s) || self.before == Some(s)
     }
 
+    /// True if this process's pair work reads the densities and embedding derivatives of the
+    /// atoms of stripe `s`: its own stripes and those before and after them.
+    #[inline]
+    pub fn reads(&self, s: usize) -> bool {
+        self.computes(s) || self.after == Some(s)
+    }
+
     /// Positions in [`NeighborList::stripe_atoms`] of the atoms rank `r` owns.
     pub fn atoms_of(&self, nl: &NeighborList, r: usize) -> Range<usize> {
         let o = nl.stripe_offsets();
         let s = self.stripes_of(r);
         o[s.start] as usize..o[s.end] as usize
+    }
+
+    /// Positions in [`NeighborList::stripe_atoms`] of the atoms rank `r` hands to the others in
+    /// an exchange of `part` (two ranges, the second empty unless it is the last stripe of
+    /// several).
+    pub fn sent_by(&self, nl: &NeighborList, r: usize, part: Part) -> [Range<usize>; 2] {
+        let o = nl.stripe_offsets();
+        let s = self.stripes_of(r);
+        let at = |k: usize| o[k] as usize;
+        match part {
+            _ if s.len() <= 2 => [self.atoms_of(nl, r), 0..0],
+            Part::All => [self.atoms_of(nl, r), 0..0],
+            Part::Boundary => [at(s.start)..at(s.start + 1), at(s.end - 1)..at(s.end)],
+        }
     }
 }
 
@@ -91,51 +168,54 @@ pub struct Exchange<'a> {
 }
 
 impl Exchange<'_> {
-    /// Hands every process's results for its own atoms (`width` numbers per atom, written by
-    /// `pack(atom, out)`) and for its own stripes (`stripe_values`, one number per stripe) to
-    /// all: afterwards `unpack(atom, values)` has been called for every atom with its owner's
-    /// numbers, and `stripe_values` holds every owner's values.
+    /// Hands every process's results for its atoms of `part` (`width` numbers per atom, written
+    /// by `pack(atom, out)`) and for its own stripes (`stripe_values`, `stripe_width` numbers per
+    /// stripe, stripe s at `s * stripe_width..`) to all: afterwards `unpack(atom, values)` has
+    /// been called for every atom sent, with its owner's numbers, and `stripe_values` holds every
+    /// owner's values.
     pub fn run(
         &self,
-        width: usize,
+        (width, part): (usize, Part),
         pack: impl Fn(usize, &mut [f64]),
         mut unpack: impl FnMut(usize, &[f64]),
-        mut stripe_values: Option<&mut [f64]>,
+        (mut stripe_values, stripe_width): (Option<&mut [f64]>, usize),
         buf: &mut ExchangeBuffers,
     ) {
         let Exchange { comm, share, nl } = *self;
         assert!(width > 0, "at least one number per atom");
         let atoms = nl.stripe_atoms();
-        let per_stripe = usize::from(stripe_values.is_some());
+        let per_stripe = if stripe_values.is_some() { stripe_width } else { 0 };
         let size = share.stripe_bounds.len() - 1;
+        let sent_atoms = |r: usize| share.sent_by(nl, r, part).iter().map(|a| a.len()).sum::<usize>();
         buf.counts.clear();
-        buf.counts
-            .extend((0..size).map(|r| share.atoms_of(nl, r).len() * width + share.stripes_of(r).len() * per_stripe));
+        buf.counts.extend((0..size).map(|r| sent_atoms(r) * width + share.stripes_of(r).len() * per_stripe));
         buf.send.clear();
-        let mine = share.atoms_of(nl, share.rank);
         buf.send.resize(buf.counts[share.rank], 0.0);
-        let (atom_part, stripe_part) = buf.send.split_at_mut(mine.len() * width);
-        for (&i, out) in atoms[mine].iter().zip(atom_part.chunks_exact_mut(width)) {
+        let (atom_part, stripe_part) = buf.send.split_at_mut(sent_atoms(share.rank) * width);
+        let mine = share.sent_by(nl, share.rank, part);
+        for (&i, out) in mine.into_iter().flat_map(|a| &atoms[a]).zip(atom_part.chunks_exact_mut(width)) {
             pack(i as usize, out);
         }
+        let stripes = share.stripes_of(share.rank);
         if let Some(v) = stripe_values.as_deref() {
-            stripe_part.copy_from_slice(&v[share.stripes_of(share.rank)]);
+            stripe_part.copy_from_slice(&v[stripes.start * per_stripe..stripes.end * per_stripe]);
         }
         buf.recv.resize(buf.counts.iter().sum(), 0.0);
         comm.all_gather(&buf.send, &buf.counts, &mut buf.recv);
         let mut at = 0;
         for r in 0..size {
-            let theirs = share.atoms_of(nl, r);
-            let n = theirs.len() * width;
-            for (&i, vals) in atoms[theirs].iter().zip(buf.recv[at..at + n].chunks_exact(width)) {
+            let n = sent_atoms(r) * width;
+            let theirs = share.sent_by(nl, r, part).into_iter().flat_map(|a| &atoms[a]);
+            for (&i, vals) in theirs.zip(buf.recv[at..at + n].chunks_exact(width)) {
                 unpack(i as usize, vals);
             }
             at += n;
             let stripes = share.stripes_of(r);
+            let m = stripes.len() * per_stripe;
             if let Some(v) = stripe_values.as_deref_mut() {
-                v[stripes.clone()].copy_from_slice(&buf.recv[at..at + stripes.len()]);
+                v[stripes.start * per_stripe..stripes.end * per_stripe].copy_from_slice(&buf.recv[at..at + m]);
             }
-            at += stripes.len() * per_stripe;
+            at += m;
         }
     }
 }
@@ -156,33 +236,79 @@ mod tests {
         (nl, x.len())
     }
 
+    /// Pairs (and one unit per atom) of each stripe.
+    fn stripe_work(nl: &NeighborList) -> Vec<u64> {
+        let (o, atoms) = (nl.stripe_offsets(), nl.stripe_atoms());
+        (0..nl.stripe_count())
+            .map(|s| {
+                atoms[o[s] as usize..o[s + 1] as usize]
+                    .iter()
+                    .map(|&i| nl.entry_range(i as usize).len() as u64 + 1)
+                    .sum()
+            })
+            .collect()
+    }
+
     #[test]
-    fn every_stripe_and_atom_has_one_owner_and_the_shares_are_balanced() {
+    fn every_stripe_and_atom_has_one_owner_and_the_shares_of_pairs_are_balanced() {
         for periodic_y in [false, true] {
             let (nl, n) = list(periodic_y);
+            let work = stripe_work(&nl);
+            let (total, widest) = (work.iter().sum::<u64>(), *work.iter().max().unwrap());
             for size in 1..=5 {
                 let shares: Vec<StripeShare> = (0..size).map(|r| StripeShare::new(&nl, r, size)).collect();
                 let mut owners = vec![0; nl.stripe_count()];
                 let mut atoms = 0;
                 for (r, sh) in shares.iter().enumerate() {
-                    for s in sh.stripes_of(r) {
+                    assert_eq!(sh.stripe_bounds, shares[0].stripe_bounds, "every rank cuts alike");
+                    let own = sh.stripes_of(r);
+                    for s in own.clone() {
                         owners[s] += 1;
                     }
-                    let k = sh.atoms_of(&nl, r).len();
-                    atoms += k;
-                    // within one stripe of an even share
-                    let stripe = n / nl.stripe_count() + 1;
-                    assert!(k.abs_diff(n / size) <= stripe, "size {size} rank {r}: {k} atoms of {n}");
-                    // the stripe before is computed too, and is another rank's
-                    let own = sh.stripes_of(r);
+                    atoms += sh.atoms_of(&nl, r).len();
+                    // the pairs this rank computes: within the widest stripe of an even share
+                    // (plus the stripe before, which it computes too)
+                    let computed: u64 = (0..nl.stripe_count()).filter(|&s| sh.computes(s)).map(|s| work[s]).sum();
+                    assert!(
+                        computed <= total / size as u64 + 2 * widest,
+                        "size {size} rank {r}: {computed} of {total} (widest stripe {widest})"
+                    );
+                    // the stripes before and after are computed or read, and another rank's
                     match sh.before {
                         Some(b) => assert!(!own.contains(&b) && sh.computes(b)),
                         None => assert!(own.is_empty() || (own.start == 0 && !periodic_y) || size == 1),
+                    }
+                    match sh.after {
+                        Some(a) => assert!(!own.contains(&a) && sh.reads(a) && !sh.computes(a)),
+                        None => assert!(own.is_empty() || (own.end == nl.stripe_count() && !periodic_y) || size == 1),
+                    }
+                    // the boundary part: the first and last own stripe, or all of a short share
+                    let [a, b] = sh.sent_by(&nl, r, Part::Boundary);
+                    let o = nl.stripe_offsets();
+                    if own.len() > 2 {
+                        assert_eq!(a, o[own.start] as usize..o[own.start + 1] as usize);
+                        assert_eq!(b, o[own.end - 1] as usize..o[own.end] as usize);
+                    } else {
+                        assert_eq!((a, b), (sh.atoms_of(&nl, r), 0..0));
                     }
                 }
                 assert!(owners.iter().all(|&o| o == 1), "{owners:?}");
                 assert_eq!(atoms, n);
             }
         }
+    }
+
+    #[test]
+    fn the_cut_evens_out_the_pairs_of_uneven_stripes() {
+        // a heavy stripe at one end: a cut into equal numbers of stripes ([0, 4, 7]) would give
+        // the first rank 70 units and the second 10 + 30
+        let work = [40, 10, 10, 10, 10, 10, 10];
+        let bounds = balanced_bounds(&work, 2, |s| s.checked_sub(1));
+        assert_eq!(bounds, [0, 3, 7], "{bounds:?}: 60 and 10 + 40");
+        // the second rank computes the stripe before its own too
+        let bounds = balanced_bounds(&[10; 8], 2, |s| s.checked_sub(1));
+        assert_eq!(bounds, [0, 5, 8], "{bounds:?}");
+        // more ranks than stripes: one each, the rest empty
+        assert_eq!(balanced_bounds(&[5, 5], 4, |s| s.checked_sub(1)), [0, 1, 2, 2, 2]);
     }
 }

@@ -7,10 +7,10 @@
 //! table look-ups. Both passes are branch-free: list pairs beyond the cutoff get zero terms.
 
 use crate::atoms::Atoms;
-use crate::decompose::{Exchange, ExchangeBuffers, StripeShare};
+use crate::decompose::{Exchange, ExchangeBuffers, Part, StripeShare};
 use crate::eam::Eam;
 use crate::neighbor::NeighborList;
-use crate::parallel::{SharedMut, deterministic_sum};
+use crate::parallel::SharedMut;
 use nanoindent_core::comm::Comm;
 use nanoindent_core::{Sym2, Vec2};
 use rayon::prelude::*;
@@ -46,12 +46,17 @@ struct PairTerms {
 pub struct EamForces {
     /// The potential.
     pub eam: Eam,
-    /// Host electron density per atom (kept for diagnostics).
+    /// Host electron density per atom (kept for diagnostics; with several processes and no
+    /// per-atom energies asked, only for the atoms of this process's stripes and of the stripes
+    /// before and after them).
     pub rho: Vec<f64>,
-    /// Embedding derivative F'(ρ_i) per atom.
+    /// Embedding derivative F'(ρ_i) per atom (for the same atoms as `rho`).
     pub fp: Vec<f64>,
     pairs: Vec<PairTerms>,
-    stripe_pair_energy: Vec<f64>,
+    /// Per stripe of the list: its pairs' energy and its atoms' embedding energy, eV
+    /// (stripe s at 2s and 2s + 1), summed stripe by stripe into the total.
+    #[serde(skip)]
+    stripe_energy: Vec<f64>,
     /// Wall time spent so far in the density, embedding and force passes, s.
     pub pass_seconds: [f64; 3],
     /// The processes that share the pair work (none or one: this process computes it all).
@@ -127,7 +132,7 @@ impl EamForces {
             rho: Vec::new(),
             fp: Vec::new(),
             pairs: Vec::new(),
-            stripe_pair_energy: Vec::new(),
+            stripe_energy: Vec::new(),
             pass_seconds: [0.0; 3],
             comm: None,
             share: None,
@@ -144,8 +149,8 @@ impl EamForces {
         zeroed(&mut self.rho, n);
         self.fp.resize(n, 0.0);
         self.pairs.resize(nl.pair_count(), PairTerms::default());
-        self.stripe_pair_energy.clear();
-        self.stripe_pair_energy.resize(nl.stripe_count(), 0.0);
+        self.stripe_energy.clear();
+        self.stripe_energy.resize(2 * nl.stripe_count(), 0.0);
         let want_energy = opts.per_atom_energy;
         zeroed(&mut atoms.energy, n);
         // with several processes: this one's stripes (and the one before them) only
@@ -164,7 +169,7 @@ impl EamForces {
         let rho = SharedMut::new(&mut self.rho);
         let pairs = SharedMut::new(&mut self.pairs);
         let e_out = SharedMut::new(&mut atoms.energy);
-        let stripe_e = SharedMut::new(&mut self.stripe_pair_energy);
+        let stripe_e = SharedMut::new(&mut self.stripe_energy);
         nl.for_each_stripe_where(computes, |s, stripe| {
             // Software pipeline: the distances, roots and reciprocals of the next atom are
             // computed before the spline work of the current one, so that the slow divider
@@ -228,15 +233,18 @@ impl EamForces {
                 }
                 std::mem::swap(&mut cur, &mut next);
             }
-            // SAFETY: slot s belongs to this stripe.
-            unsafe { *stripe_e.get(s) = pair_energy };
+            // SAFETY: slot 2s belongs to this stripe.
+            unsafe { *stripe_e.get(2 * s) = pair_energy };
         });
         if let Some(c) = &comm {
-            // every atom's density (and pair energy) from the process that owns it
+            // the densities (and pair energies) from the processes that own the atoms: all of
+            // them for per-atom energies, else those of the stripes next to this process's (all
+            // that its pair work reads of other processes' atoms)
             let (rho, e) = (&mut self.rho, &mut atoms.energy);
             let (rho_in, e_in) = (SharedMut::new(rho), SharedMut::new(e));
+            let part = if want_energy { Part::All } else { Part::Boundary };
             Exchange { comm: c.as_ref(), share: &share, nl }.run(
-                1 + usize::from(want_energy),
+                (1 + usize::from(want_energy), part),
                 // SAFETY (both closures): serial, and each atom is packed or unpacked once.
                 |i, out| unsafe {
                     out[0] = *rho_in.get(i);
@@ -250,26 +258,37 @@ impl EamForces {
                         *e_in.get(i) = v[1];
                     }
                 },
-                None,
+                (None, 0),
                 &mut self.buffers,
             );
         }
-        let x = &atoms.x;
         let t1 = std::time::Instant::now();
 
-        // 2. embedding energies and derivatives (and forces zeroed for the pair pass)
-        self.fp
-            .par_iter_mut()
-            .with_min_len(4096)
-            .zip(atoms.energy.par_iter_mut())
-            .zip(self.rho.par_iter())
-            .zip(atoms.f.par_iter_mut())
-            .for_each(|(((fp, e), &r), f)| {
-                let (fe, d) = eam.embed(r);
-                *fp = d;
-                *e += fe;
-                *f = Vec2::ZERO;
-            });
+        // 2. embedding energies and derivatives (and forces zeroed for the pair pass) of the
+        // atoms whose densities this process has: with several processes and no per-atom
+        // energies, those of the stripes its pair work reads
+        let reads = |s: usize| comm.is_none() || want_energy || share.reads(s);
+        let (fp, energy, f) =
+            (SharedMut::new(&mut self.fp), SharedMut::new(&mut atoms.energy), SharedMut::new(&mut atoms.f));
+        let (rho, stripe_e) = (&self.rho, SharedMut::new(&mut self.stripe_energy));
+        let (offsets, order) = (nl.stripe_offsets(), nl.stripe_atoms());
+        (0..nl.stripe_count()).into_par_iter().filter(|&s| reads(s)).for_each(|s| {
+            let mut embedding = 0.0;
+            for &i in &order[offsets[s] as usize..offsets[s + 1] as usize] {
+                let i = i as usize;
+                let (fe, d) = eam.embed(rho[i]);
+                embedding += fe;
+                // SAFETY: every atom lies in one stripe, and slot 2s + 1 belongs to stripe s.
+                unsafe {
+                    *fp.get(i) = d;
+                    *energy.get(i) += fe;
+                    *f.get(i) = Vec2::ZERO;
+                }
+            }
+            // SAFETY: as above.
+            unsafe { *stripe_e.get(2 * s + 1) = embedding };
+        });
+        let x = &atoms.x;
         let t2 = std::time::Instant::now();
 
         // 3. pair forces
@@ -317,10 +336,10 @@ impl EamForces {
             }
         });
         if let Some(c) = &comm {
-            // every atom's force (and virial) and every stripe's pair energy from their owners
+            // every atom's force (and virial) and every stripe's energies from their owners
             let (f_io, v_io) = (SharedMut::new(&mut atoms.f), SharedMut::new(&mut atoms.virial));
             Exchange { comm: c.as_ref(), share: &share, nl }.run(
-                2 + 3 * usize::from(want_virial),
+                (2 + 3 * usize::from(want_virial), Part::All),
                 // SAFETY (both closures): serial, and each atom is packed or unpacked once.
                 |i, out| unsafe {
                     let f = *f_io.get(i);
@@ -336,7 +355,7 @@ impl EamForces {
                         *v_io.get(i) = Sym2::new(v[2], v[3], v[4]);
                     }
                 },
-                Some(&mut self.stripe_pair_energy),
+                (Some(&mut self.stripe_energy), 2),
                 &mut self.buffers,
             );
         }
@@ -345,10 +364,7 @@ impl EamForces {
         self.pass_seconds[0] += (t1 - t0).as_secs_f64();
         self.pass_seconds[1] += (t2 - t1).as_secs_f64();
         self.pass_seconds[2] += (t3 - t2).as_secs_f64();
-        let energy = &atoms.energy;
-        // with per-atom energies the array holds both parts; otherwise only the embedding
-        // energies, and the pair energies come from the stripe sums
-        let atom_sum = deterministic_sum(n, |i| energy[i]);
-        if want_energy { atom_sum } else { atom_sum + self.stripe_pair_energy.iter().sum::<f64>() }
+        // stripe by stripe, in stripe order: the same sum on any number of processes
+        self.stripe_energy.iter().sum()
     }
 }

@@ -21,19 +21,30 @@ fn system(periodic_y: bool) -> MdSystem {
 }
 
 /// What a run leaves: positions, velocities, forces, per-atom energies and virials, total
-/// energy, and how many list builds it crossed.
-type State = (Vec<Vec2>, Vec<Vec2>, Vec<Vec2>, Vec<f64>, Vec<[f64; 3]>, f64, u64);
+/// energy, how many list builds it crossed, and the total energy of its last step (forces only:
+/// the processes exchange the densities of their boundary stripes only).
+type State = (Vec<Vec2>, Vec<Vec2>, Vec<Vec2>, Vec<f64>, Vec<[f64; 3]>, f64, u64, f64);
 
 fn run(mut sys: MdSystem, comm: Option<Arc<dyn Comm>>, steps: usize) -> State {
     sys.forces.comm = comm;
     for _ in 0..steps {
         sys.step().unwrap();
     }
+    let last_step_energy = sys.potential_energy;
     sys.options = ForceOptions { per_atom_energy: true, per_atom_virial: true };
     sys.compute_forces();
     let a = &sys.atoms;
     let w = a.virial.iter().map(|w| [w.xx, w.yy, w.xy]).collect();
-    (a.x.clone(), a.v.clone(), a.f.clone(), a.energy.clone(), w, sys.potential_energy, sys.nlist.builds)
+    (
+        a.x.clone(),
+        a.v.clone(),
+        a.f.clone(),
+        a.energy.clone(),
+        w,
+        sys.potential_energy,
+        sys.nlist.builds,
+        last_step_energy,
+    )
 }
 
 /// `run` on `size` processes played by threads, each with its own copy of the system: every
@@ -58,6 +69,7 @@ fn two_and_three_processes_give_the_bits_of_one() {
             for (rank, r) in results.iter().enumerate() {
                 let what = format!("periodic_y {periodic_y}, {size} processes, rank {rank}");
                 assert_eq!(r.5.to_bits(), serial.5.to_bits(), "{what}: energy");
+                assert_eq!(r.7.to_bits(), serial.7.to_bits(), "{what}: energy of a step without per-atom energies");
                 assert!(r.0 == serial.0 && r.1 == serial.1, "{what}: trajectory");
                 assert!(r.2 == serial.2 && r.3 == serial.3 && r.4 == serial.4, "{what}: forces, energies or virials");
             }
