@@ -12,10 +12,12 @@ pub const DROP_NOISE_FACTOR: f64 = 3.0;
 /// it, 0.1 nN, and [`DROP_NOISE_FACTOR`] times the noise of the samples so far. The noise is
 /// estimated from the median of the samples' absolute second differences (for white noise of
 /// standard deviation σ on a smooth curve, 0.6745 √6 σ; the median leaves out the few kinks of
-/// real events; counted from the first sample in contact, as the zero loads before it would
+/// real events; counted from the first sample with a load, as the zero loads before it would
 /// make the noise look like none): at 0 K it is far below the other two bounds, at 300 K it
-/// keeps the thermal scatter of small loads from counting. Returns the index of that maximum
-/// (the peak before the drop).
+/// keeps the thermal scatter of small loads from counting. The running maximum starts at
+/// contact, the first sample from which the load stays nonzero over twice [`DROP_SMOOTHING_A`]:
+/// a hot surface's atoms touch the tip now and then before it, and such a touch is no drop.
+/// Returns the index of that maximum (the peak before the drop).
 pub fn first_load_drop(depths_a: &[f64], loads_nn: &[f64]) -> Option<usize> {
     let n = depths_a.len().min(loads_nn.len());
     let mut smooth = Vec::with_capacity(n);
@@ -32,15 +34,25 @@ pub fn first_load_drop(depths_a: &[f64], loads_nn: &[f64]) -> Option<usize> {
         }
         smooth.push(sum / (hi - lo) as f64);
     }
-    // the absolute second differences so far, from the first sample in contact, sorted
-    let contact = loads_nn[..n].iter().position(|&l| l != 0.0).unwrap_or(n);
+    // the first load, and contact: the load nonzero from there over the width of the window
+    let first_load = loads_nn[..n].iter().position(|&l| l != 0.0).unwrap_or(n);
+    let contact = (first_load..n)
+        .find(|&k| {
+            let window = depths_a[k..n].iter().take_while(|&&d| d <= depths_a[k] + 2.0 * DROP_SMOOTHING_A);
+            window.zip(&loads_nn[k..n]).all(|(_, &l)| l != 0.0)
+        })
+        .unwrap_or(n);
+    // the absolute second differences so far, from the first load, sorted
     let mut second: Vec<f64> = Vec::with_capacity(n);
-    let mut best = 0usize;
-    for k in 0..n {
-        if k >= contact + 2 {
+    let mut best = contact;
+    for k in first_load..n {
+        if k >= first_load + 2 {
             let d2 = (loads_nn[k - 2] - 2.0 * loads_nn[k - 1] + loads_nn[k]).abs();
             let at = second.partition_point(|&v| v < d2);
             second.insert(at, d2);
+        }
+        if k < contact {
+            continue;
         }
         let noise = if second.is_empty() { 0.0 } else { second[second.len() / 2] / (0.6745 * 6f64.sqrt()) };
         if smooth[k] > smooth[best] {
@@ -96,6 +108,39 @@ mod tests {
         let l: Vec<f64> =
             d.iter().map(|&x| if x <= 0.0 { 0.0 } else { (2.0 * x + rng.normal_pair().0).max(0.0) }).collect();
         assert_eq!(first_load_drop(&d, &l), None, "{l:?}");
+    }
+
+    #[test]
+    fn touches_of_a_hot_surface_before_contact_are_not_a_drop() {
+        // samples every 0.072 Å; before contact at 0 Å single atoms touch the tip for one
+        // sample now and then (0.3–0.6 nN); then a steady rise to a drop of 20 % at 6 Å
+        let d: Vec<f64> = (0..140).map(|k| 0.072 * k as f64 - 2.0).collect();
+        let l: Vec<f64> = d
+            .iter()
+            .enumerate()
+            .map(|(k, &x)| match x {
+                _ if x <= 0.0 => [0.0, 0.0, 0.0, 0.0, 0.0, 0.8, 0.8, 0.0, 0.0, 0.6, 0.0][k % 11],
+                _ if x < 6.0 => 0.2 + 2.0 * x,
+                _ => 0.8 * (0.2 + 2.0 * x),
+            })
+            .collect();
+        let k = first_load_drop(&d, &l).expect("the drop at 6 Å");
+        assert!((d[k] - 6.0).abs() < 0.3, "peak at {} Å", d[k]);
+        // the touches alone: no contact, no drop; though their smoothed load falls by more
+        // than 0.1 nN and 5 % of its peak (with no noise: most second differences are zero)
+        let touches_only: Vec<f64> = l.iter().zip(&d).map(|(&v, &x)| if x <= 0.0 { v } else { 0.0 }).collect();
+        assert_eq!(first_load_drop(&d, &touches_only), None);
+        let smooth: Vec<f64> = d
+            .iter()
+            .map(|&x| {
+                let near: Vec<f64> =
+                    (0..d.len()).filter(|&j| (d[j] - x).abs() <= DROP_SMOOTHING_A).map(|j| l[j]).collect();
+                near.iter().sum::<f64>() / near.len() as f64
+            })
+            .collect();
+        let before = n_before(&d, 0.0);
+        let peak = (0..before).max_by(|&a, &b| smooth[a].total_cmp(&smooth[b])).unwrap();
+        assert!((peak..before).any(|j| smooth[peak] - smooth[j] > (0.05 * smooth[peak]).max(0.1)), "{smooth:?}");
     }
 
     /// The number of samples of `d` below `x`.
