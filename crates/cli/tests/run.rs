@@ -118,6 +118,9 @@ fn a_run_leaves_its_files_and_never_overwrites() {
         assert!(s.get(k).is_some(), "summary lacks {k}");
     }
     assert!(s["max_load_nN"].as_f64().unwrap() > 0.0);
+    // the force evaluations are a part of the time loop, and most of it
+    let (forces, whole) = (s["eam_forces_wall_s"].as_f64().unwrap(), s["time_loop_wall_s"].as_f64().unwrap());
+    assert!(forces > 0.2 * whole && forces < whole, "{forces} s of {whole} s");
     // the resolved config runs again as it is
     let o = bin().arg("check").arg(out.join("config.toml")).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

@@ -557,6 +557,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     let mut thermo_row = Vec::with_capacity(thermo_columns.len());
     let mut progress = Progress::new(total_steps, tty);
     let t_loop = Instant::now();
+    let forces_s0: f64 = model.sys.forces.pass_seconds.iter().sum();
     while model.sys.step < total_steps {
         // (all processes stop at the same step)
         let stop = comm.any(crate::checkpointing::stop_requested());
@@ -693,6 +694,7 @@ pub fn run(a: RunArgs) -> Result<()> {
         "points": model.coupling.as_ref().map(|c| c.solver.points.len()),
         "continuum_and_handshake_wall_s": model.coupling.as_ref().map(|c| c.seconds.get()),
         "gimp_step_wall_s": model.coupling.as_ref().map(|c| c.gimp_seconds),
+        "eam_forces_wall_s": model.sys.forces.pass_seconds.iter().sum::<f64>() - forces_s0,
         "time_loop_wall_s": loop_s,
         "steps": total_steps,
         "resumed_at_step": (start > 0).then_some(start),
