@@ -266,7 +266,7 @@ mod tests {
                         owners[s] += 1;
                     }
                     atoms += sh.atoms_of(&nl, r).len();
-                    // the pairs this rank computes: within the widest stripe of an even share
+                    // the pairs this rank computes: within twice the widest stripe of an even share
                     // (plus the stripe before, which it computes too)
                     let computed: u64 = (0..nl.stripe_count()).filter(|&s| sh.computes(s)).map(|s| work[s]).sum();
                     assert!(
