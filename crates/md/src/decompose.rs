@@ -142,9 +142,8 @@ impl StripeShare {
         let s = self.stripes_of(r);
         let at = |k: usize| o[k] as usize;
         match part {
-            _ if s.len() <= 2 => [self.atoms_of(nl, r), 0..0],
-            Part::All => [self.atoms_of(nl, r), 0..0],
-            Part::Boundary => [at(s.start)..at(s.start + 1), at(s.end - 1)..at(s.end)],
+            Part::Boundary if s.len() > 2 => [at(s.start)..at(s.start + 1), at(s.end - 1)..at(s.end)],
+            _ => [self.atoms_of(nl, r), 0..0],
         }
     }
 }

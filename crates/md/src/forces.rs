@@ -271,10 +271,9 @@ impl EamForces {
         let (fp, energy, f) =
             (SharedMut::new(&mut self.fp), SharedMut::new(&mut atoms.energy), SharedMut::new(&mut atoms.f));
         let (rho, stripe_e) = (&self.rho, SharedMut::new(&mut self.stripe_energy));
-        let (offsets, order) = (nl.stripe_offsets(), nl.stripe_atoms());
-        (0..nl.stripe_count()).into_par_iter().filter(|&s| reads(s)).for_each(|s| {
+        nl.for_each_stripe_where(reads, |s, stripe| {
             let mut embedding = 0.0;
-            for &i in &order[offsets[s] as usize..offsets[s + 1] as usize] {
+            for &i in stripe {
                 let i = i as usize;
                 let (fe, d) = eam.embed(rho[i]);
                 embedding += fe;
