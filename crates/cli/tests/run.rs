@@ -318,6 +318,29 @@ fn equilibration_starts_the_indentation_at_the_initial_temperature() {
 }
 
 #[test]
+fn the_continuums_wall_times_count_the_time_loop_alone() {
+    let out = tmp("coupled-walls");
+    let cfg = root().join("tests/config/good/coupled_small.toml");
+    let sets = [
+        "temperature.initial_K=300",
+        "temperature.equilibrate_ps=2.0",
+        "run.duration_ps=0.2",
+        "indenter.stages=[]",
+        "output.dump_every_ps=0",
+    ];
+    let s = run_summary(&cfg, &out, &sets);
+    // (the equilibration is ten times longer than the time loop)
+    let part = |k: &str| s[k].as_f64().unwrap_or_else(|| panic!("summary lacks {k}: {s}"));
+    let (continuum, gimp, whole) =
+        (part("continuum_and_handshake_wall_s"), part("gimp_step_wall_s"), part("time_loop_wall_s"));
+    assert!(
+        gimp > 0.0 && gimp <= continuum && continuum < whole,
+        "continuum {continuum} s (GIMP {gimp} s) of {whole} s"
+    );
+    std::fs::remove_dir_all(&out).ok();
+}
+
+#[test]
 fn every_run_of_reproduce_passes_check_in_both_modes() {
     for quick in [false, true] {
         let out = tmp(if quick { "plan-quick" } else { "plan" });

@@ -557,7 +557,10 @@ pub fn run(a: RunArgs) -> Result<()> {
     let mut thermo_row = Vec::with_capacity(thermo_columns.len());
     let mut progress = Progress::new(total_steps, tty);
     let t_loop = Instant::now();
+    // (the wall-time figures of summary.json count the time loop alone, not the equilibration)
     let forces_s0: f64 = model.sys.forces.pass_seconds.iter().sum();
+    let continuum_s0 = model.coupling.as_ref().map_or(0.0, |c| c.seconds.get());
+    let gimp_s0 = model.coupling.as_ref().map_or(0.0, |c| c.gimp_seconds);
     while model.sys.step < total_steps {
         // (all processes stop at the same step)
         let stop = comm.any(crate::checkpointing::stop_requested());
@@ -692,8 +695,8 @@ pub fn run(a: RunArgs) -> Result<()> {
         "method": if model.coupling.is_some() { "coupled" } else { "md" },
         "atoms": model.sys.atoms.len(),
         "points": model.coupling.as_ref().map(|c| c.solver.points.len()),
-        "continuum_and_handshake_wall_s": model.coupling.as_ref().map(|c| c.seconds.get()),
-        "gimp_step_wall_s": model.coupling.as_ref().map(|c| c.gimp_seconds),
+        "continuum_and_handshake_wall_s": model.coupling.as_ref().map(|c| c.seconds.get() - continuum_s0),
+        "gimp_step_wall_s": model.coupling.as_ref().map(|c| c.gimp_seconds - gimp_s0),
         "eam_forces_wall_s": model.sys.forces.pass_seconds.iter().sum::<f64>() - forces_s0,
         "time_loop_wall_s": loop_s,
         "steps": total_steps,
