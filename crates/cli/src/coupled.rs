@@ -30,7 +30,7 @@ use nanoindent_core::parallel::SharedMut;
 use nanoindent_core::rng::Stream;
 use nanoindent_core::units::{BOLTZMANN_EV_PER_K, MVV_TO_EV};
 use nanoindent_coupling::detection::{Detection, DetectionBand};
-use nanoindent_coupling::handshake::{Zone, Zones, atoms_to_nodes, averaged_velocities};
+use nanoindent_coupling::handshake::{VelocityAverager, Zone, Zones, atoms_to_nodes};
 use nanoindent_gimp::Solver;
 use nanoindent_md::Atoms;
 use rayon::prelude::*;
@@ -173,6 +173,9 @@ pub struct Coupling {
     pub seed: u64,
     averaging: bool,
     neighbour_radius_a: f64,
+    /// The neighbour search of the velocity average, kept between continuum steps.
+    #[serde(skip)]
+    averager: VelocityAverager,
     /// Grid velocities at the start and the end of the current continuum step.
     v_old: Vec<Vec2>,
     v_new: Vec<Vec2>,
@@ -368,6 +371,7 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
         inner_nodes,
         averaging: c.velocity_averaging,
         neighbour_radius_a: c.averaging_radius_a.unwrap_or(1.2 * geo.r0_a),
+        averager: VelocityAverager::default(),
         v_old: vec![Vec2::ZERO; n_nodes],
         v_new: vec![Vec2::ZERO; n_nodes],
         node_v: vec![Vec2::ZERO; n_nodes],
@@ -409,12 +413,14 @@ impl Coupling {
         self.history.push_back(snapshot);
         self.fit_x.clear();
         self.fit_x.extend(self.fit_atoms.iter().map(|&k| atoms.x[k] + self.offset));
-        let v: Vec<Vec2> = if self.averaging {
-            averaged_velocities(&atoms.x, &self.step_v, &self.fit_atoms, self.neighbour_radius_a)
+        let unaveraged: Vec<Vec2>;
+        let v: &[Vec2] = if self.averaging {
+            self.averager.average(&atoms.x, &self.step_v, &self.fit_atoms, self.neighbour_radius_a)
         } else {
-            self.fit_atoms.iter().map(|&k| self.step_v[k]).collect()
+            unaveraged = self.fit_atoms.iter().map(|&k| self.step_v[k]).collect();
+            &unaveraged
         };
-        let nodes = atoms_to_nodes(&self.solver.grid, &self.fit_x, &v, &self.fit_m, &self.fit_order, &mut self.scratch);
+        let nodes = atoms_to_nodes(&self.solver.grid, &self.fit_x, v, &self.fit_m, &self.fit_order, &mut self.scratch);
         self.node_v.iter_mut().for_each(|u| *u = Vec2::ZERO);
         for &(n, u) in &nodes {
             self.node_v[n] = u;

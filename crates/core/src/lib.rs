@@ -7,6 +7,7 @@
 
 pub mod analysis;
 pub mod comm;
+pub mod floor;
 pub mod geometry;
 pub mod indenter;
 pub mod lattice;

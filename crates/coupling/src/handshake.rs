@@ -16,6 +16,7 @@
 //! centred on it). Grid → atoms: v_a = Σ_i N_i(x_a) v_i with the composite grid functions.
 
 use nanoindent_core::Vec2;
+use nanoindent_core::floor::floor2;
 use nanoindent_gimp::Grid;
 use rayon::prelude::*;
 
@@ -102,6 +103,8 @@ pub fn atoms_to_nodes(
     scratch.clear();
     scratch.resize(grid.node_count(), usize::MAX);
     let mut moments: Vec<Moments> = Vec::new();
+    // the touched nodes' positions, beside their moments (looked up once per node)
+    let mut node_x: Vec<Vec2> = Vec::new();
     // (the weights in parallel, the sums in the order of `select`)
     let stencils: Vec<_> = select.par_iter().with_min_len(256).map(|&a| grid.hat_weights(x[a])).collect();
     for (&a, (weights, count)) in select.iter().zip(stencils) {
@@ -112,11 +115,13 @@ pub fn atoms_to_nodes(
             if scratch[n] == usize::MAX {
                 scratch[n] = moments.len();
                 moments.push(Moments::default());
+                node_x.push(grid.node_position(n));
                 touched.push(n);
             }
-            let mo = &mut moments[scratch[n]];
+            let slot = scratch[n];
+            let mo = &mut moments[slot];
             let wm = w * m[a];
-            let d = x[a] - grid.node_position(n);
+            let d = x[a] - node_x[slot];
             mo.w += wm;
             mo.d += d * wm;
             mo.dd[0] += wm * d.x * d.x;
@@ -164,6 +169,145 @@ fn fit_at_node(mo: &Moments) -> Vec2 {
     rhs / s
 }
 
+/// The neighbour average of [`averaged_velocities`] with its search kept between calls, for a
+/// run that averages the same atoms at every continuum step: the atoms that can be neighbours
+/// of the selected ones (closer than the radius plus a skin of one radius when they were looked
+/// for) are looked for again only once some atom has moved half the skin, and only they are
+/// binned at a call. The bins and the order of the sums are those of `averaged_velocities`, so
+/// the numbers are too, bit for bit.
+#[derive(Clone, Debug, Default)]
+pub struct VelocityAverager {
+    /// The atoms that can be neighbours of the selected ones, in increasing index.
+    candidates: Vec<usize>,
+    /// Every atom's position when the candidates were looked for, Å.
+    reference: Vec<Vec2>,
+    /// The selection and the radius (Å) they were looked for with.
+    select: Vec<usize>,
+    radius_a: f64,
+    /// How often the candidates were looked for.
+    searches: usize,
+    /// Scratch: each candidate's bin, the bins' first entries (CSR), fill positions, the
+    /// candidates by bin, and the averages.
+    bin_of: Vec<usize>,
+    start: Vec<usize>,
+    fill: Vec<usize>,
+    by_bin: Vec<usize>,
+    out: Vec<Vec2>,
+}
+
+impl VelocityAverager {
+    /// How often the candidate neighbours were looked for so far.
+    pub fn searches(&self) -> usize {
+        self.searches
+    }
+
+    /// The velocities `v` of the atoms `select` (positions `x`) averaged over all atoms closer
+    /// than `radius_a` (Å), in the order of `select`: the numbers of [`averaged_velocities`].
+    pub fn average(&mut self, x: &[Vec2], v: &[Vec2], select: &[usize], radius_a: f64) -> &[Vec2] {
+        self.out.clear();
+        if x.is_empty() {
+            return &self.out;
+        }
+        let skin = radius_a;
+        let moved_too_far = || {
+            x.par_iter()
+                .with_min_len(4096)
+                .zip(self.reference.par_iter())
+                .any(|(p, q)| (*p - *q).length_squared() >= 0.25 * skin * skin)
+        };
+        if self.select != select || self.radius_a != radius_a || self.reference.len() != x.len() || moved_too_far() {
+            self.candidates = neighbours_of(x, select, radius_a + skin);
+            self.reference.clear();
+            self.reference.extend_from_slice(x);
+            self.select.clear();
+            self.select.extend_from_slice(select);
+            self.radius_a = radius_a;
+            self.searches += 1;
+        }
+        // the bins of `averaged_velocities` (from the box of all the atoms), the candidates alone
+        // in them
+        let lo = x.par_iter().with_min_len(4096).copied().reduce(|| Vec2::splat(f64::MAX), Vec2::min);
+        let hi = x.par_iter().with_min_len(4096).copied().reduce(|| Vec2::splat(f64::MIN), Vec2::max);
+        let nb = floor2((hi - lo) / radius_a);
+        let (nx, ny) = (nb.x as usize + 1, nb.y as usize + 1);
+        let bin = |p: Vec2| {
+            let b = floor2((p - lo) / radius_a);
+            (b.x as usize).min(nx - 1) + nx * (b.y as usize).min(ny - 1)
+        };
+        self.bin_of.clear();
+        self.bin_of.extend(self.candidates.iter().map(|&a| bin(x[a])));
+        self.start.clear();
+        self.start.resize(nx * ny + 1, 0);
+        for &b in &self.bin_of {
+            self.start[b + 1] += 1;
+        }
+        for k in 0..nx * ny {
+            self.start[k + 1] += self.start[k];
+        }
+        self.fill.clone_from(&self.start);
+        self.by_bin.resize(self.candidates.len(), 0);
+        for (&a, &b) in self.candidates.iter().zip(&self.bin_of) {
+            self.by_bin[self.fill[b]] = a;
+            self.fill[b] += 1;
+        }
+        let (start, by_bin) = (&self.start, &self.by_bin);
+        let r2 = radius_a * radius_a;
+        select
+            .par_iter()
+            .with_min_len(256)
+            .map(|&a| {
+                let b = bin(x[a]);
+                let (bx, by) = ((b % nx) as i64, (b / nx) as i64);
+                let (mut sum, mut count) = (Vec2::ZERO, 0.0);
+                for j in (by - 1).max(0)..=(by + 1).min(ny as i64 - 1) {
+                    for i in (bx - 1).max(0)..=(bx + 1).min(nx as i64 - 1) {
+                        let k = i as usize + nx * j as usize;
+                        for &o in &by_bin[start[k]..start[k + 1]] {
+                            if (x[o] - x[a]).length_squared() < r2 {
+                                sum += v[o];
+                                count += 1.0;
+                            }
+                        }
+                    }
+                }
+                sum / count
+            })
+            .collect_into_vec(&mut self.out);
+        &self.out
+    }
+}
+
+/// The atoms closer than `reach` (Å) to one of `select` (these included), in increasing index.
+fn neighbours_of(x: &[Vec2], select: &[usize], reach: f64) -> Vec<usize> {
+    let lo = x.iter().copied().fold(Vec2::splat(f64::MAX), Vec2::min);
+    let hi = x.iter().copied().fold(Vec2::splat(f64::MIN), Vec2::max);
+    let nb = floor2((hi - lo) / reach);
+    let (nx, ny) = (nb.x as usize + 1, nb.y as usize + 1);
+    let cell = |p: Vec2| {
+        let b = floor2((p - lo) / reach);
+        ((b.x as usize).min(nx - 1), (b.y as usize).min(ny - 1))
+    };
+    let mut bins: Vec<Vec<usize>> = vec![Vec::new(); nx * ny];
+    for (a, p) in x.iter().enumerate() {
+        let (i, j) = cell(*p);
+        bins[i + nx * j].push(a);
+    }
+    let mut near = vec![false; x.len()];
+    for &a in select {
+        let (bx, by) = cell(x[a]);
+        for j in by.saturating_sub(1)..=(by + 1).min(ny - 1) {
+            for i in bx.saturating_sub(1)..=(bx + 1).min(nx - 1) {
+                for &o in &bins[i + nx * j] {
+                    if (x[o] - x[a]).length_squared() < reach * reach {
+                        near[o] = true;
+                    }
+                }
+            }
+        }
+    }
+    (0..x.len()).filter(|&a| near[a]).collect()
+}
+
 /// The velocity at `x` interpolated from nodal velocities `node_v` (indexed by node), Å/ps.
 pub fn grid_to_point(grid: &Grid, node_v: &[Vec2], x: Vec2) -> Vec2 {
     let (weights, count) = grid.hat_weights(x);
@@ -181,10 +325,10 @@ pub fn averaged_velocities(x: &[Vec2], v: &[Vec2], select: &[usize], radius_a: f
     // (minima and maxima are exact in any order)
     let lo = x.par_iter().with_min_len(4096).copied().reduce(|| Vec2::splat(f64::MAX), Vec2::min);
     let hi = x.par_iter().with_min_len(4096).copied().reduce(|| Vec2::splat(f64::MIN), Vec2::max);
-    let nb = ((hi - lo) / radius_a).floor();
+    let nb = floor2((hi - lo) / radius_a);
     let (nx, ny) = (nb.x as usize + 1, nb.y as usize + 1);
     let bin = |p: Vec2| {
-        let b = ((p - lo) / radius_a).floor();
+        let b = floor2((p - lo) / radius_a);
         (b.x as usize).min(nx - 1) + nx * (b.y as usize).min(ny - 1)
     };
     // atoms by bin (CSR, increasing index within a bin)

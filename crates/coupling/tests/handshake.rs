@@ -4,7 +4,9 @@
 
 use nanoindent_core::rng::Stream;
 use nanoindent_core::{Mat2, TriangularLattice, Vec2};
-use nanoindent_coupling::handshake::{Zone, Zones, atoms_to_nodes, averaged_velocities, grid_to_point};
+use nanoindent_coupling::handshake::{
+    VelocityAverager, Zone, Zones, atoms_to_nodes, averaged_velocities, grid_to_point,
+};
 use nanoindent_gimp::{Grid, GridShape, NodeKind};
 
 const R0: f64 = 2.44793;
@@ -111,4 +113,31 @@ fn neighbour_averaging_keeps_smooth_fields_and_damps_thermal_noise() {
     let before: Vec<Vec2> = inner.iter().map(|&i| noise[i]).collect();
     let ratio = var(&avg) / var(&before);
     assert!((ratio - 1.0 / 7.0).abs() < 0.015, "variance ratio {ratio}");
+}
+
+#[test]
+fn the_kept_neighbour_search_gives_the_averages_bit_for_bit() {
+    // a crystal whose atoms wander further and further (past half the skin, so that the
+    // candidates are looked for again), against the search made afresh at every call
+    let x0 = crystal(0.0, Mat2::IDENTITY);
+    let select: Vec<usize> = (0..x0.len()).filter(|&k| x0[k].x > 30.0 && x0[k].x < 60.0 && x0[k].y > 20.0).collect();
+    let mut rng = Stream::new(9, 1);
+    let mut averager = VelocityAverager::default();
+    let mut x = x0.clone();
+    for call in 0..40 {
+        let step = if call < 20 { 0.02 } else { 0.4 };
+        for p in x.iter_mut() {
+            *p += Vec2::from(rng.normal_pair()) * step;
+        }
+        let v: Vec<Vec2> = (0..x.len()).map(|_| Vec2::from(rng.normal_pair())).collect();
+        let fresh = averaged_velocities(&x, &v, &select, 1.2 * R0);
+        let kept = averager.average(&x, &v, &select, 1.2 * R0);
+        assert_eq!(fresh.len(), kept.len());
+        for (k, (a, b)) in fresh.iter().zip(kept).enumerate() {
+            assert!(a.x.to_bits() == b.x.to_bits() && a.y.to_bits() == b.y.to_bits(), "call {call}, atom {k}");
+        }
+    }
+    // the first call looked for the candidates, the small steps kept them, and the large ones
+    // made it look again
+    assert!(averager.searches() > 1 && averager.searches() <= 21, "{} searches", averager.searches());
 }

@@ -8,6 +8,7 @@
 
 use crate::grid::{Grid, NodeKind};
 use nanoindent_core::Vec2;
+use nanoindent_core::floor::floor;
 
 /// One weight: global node index, S_ip and ∇S_ip (1/Å).
 pub type Weight = (u32, f64, Vec2);
@@ -61,8 +62,8 @@ pub fn composite_weights(grid: &Grid, x: Vec2, lp: f64, scratch: &mut Vec<(usize
     for lev in &grid.levels {
         let s = lev.shape;
         let (h, o) = (s.h, s.origin);
-        let first = [((qlo.x - o.x) / h).floor() as i64, ((qlo.y - o.y) / h).floor() as i64];
-        let last = [((qhi.x - o.x) / h).floor() as i64, ((qhi.y - o.y) / h).floor() as i64];
+        let first = [floor((qlo.x - o.x) / h) as i64, floor((qlo.y - o.y) / h) as i64];
+        let last = [floor((qhi.x - o.x) / h) as i64, floor((qhi.y - o.y) / h) as i64];
         for cj in first[1]..=last[1] {
             for ci in first[0]..=last[0] {
                 // cells of this level: inside the level, not covered by the next
@@ -117,8 +118,8 @@ pub fn within_one_level(grid: &Grid, k: usize, x: Vec2, lp: f64) -> bool {
     let lev = &grid.levels[k];
     let s = lev.shape;
     let (qlo, qhi) = (x - Vec2::splat(lp), x + Vec2::splat(lp));
-    let first = [((qlo.x - s.origin.x) / s.h).floor() as i64, ((qlo.y - s.origin.y) / s.h).floor() as i64];
-    let last = [((qhi.x - s.origin.x) / s.h).floor() as i64, ((qhi.y - s.origin.y) / s.h).floor() as i64];
+    let first = [floor((qlo.x - s.origin.x) / s.h) as i64, floor((qlo.y - s.origin.y) / s.h) as i64];
+    let last = [floor((qhi.x - s.origin.x) / s.h) as i64, floor((qhi.y - s.origin.y) / s.h) as i64];
     let inside = |c0: i64, c1: i64, n: usize, periodic: bool| periodic || (c0 >= 0 && c1 + 1 < n as i64);
     if !(inside(first[0], last[0], s.nx, s.periodic[0]) && inside(first[1], last[1], s.ny, s.periodic[1])) {
         return false;

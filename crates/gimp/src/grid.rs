@@ -13,6 +13,7 @@
 //! composite cells with the hanging nodes so constrained: a continuous field that reproduces
 //! constants and linear functions exactly on both sides of every level interface.
 
+use nanoindent_core::floor::floor;
 use nanoindent_core::{Sym2, Vec2};
 
 /// Fewest nodes of one thread's share of a per-node loop.
@@ -266,7 +267,7 @@ impl Grid {
         let lev = &self.levels[self.level_at(x)];
         let s = lev.shape;
         let (fx, fy) = ((x.x - s.origin.x) / s.h, (x.y - s.origin.y) / s.h);
-        let (ci, cj) = (fx.floor(), fy.floor());
+        let (ci, cj) = (floor(fx), floor(fy));
         let (tx, ty) = (fx - ci, fy - cj);
         let mut out = [(0, 0.0); 8];
         let mut count = 0;

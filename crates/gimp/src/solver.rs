@@ -153,6 +153,11 @@ pub struct Solver {
     /// The point positions at the start of the step (scratch), Å.
     #[serde(skip)]
     x_start: Vec<Vec2>,
+    /// Per level, whether the 3 × 3 nodes from each first node are all free (`all_free`), for
+    /// the first nodes −1 … n − 1 along each axis; built on the first step (it depends on the
+    /// grid alone).
+    #[serde(skip)]
+    regular_from: Vec<Vec<bool>>,
 }
 
 /// A rigid indenter for the continuum: shape, tip position at the end of the coming step, and
@@ -193,6 +198,7 @@ impl Solver {
             pic_nodes: Vec::new(),
             path_smoothing_ps: 0.0,
             x_start: Vec::new(),
+            regular_from: Vec::new(),
         }
     }
 
@@ -244,9 +250,42 @@ impl Solver {
         true
     }
 
+    /// Builds `regular_from` for the current grid if it is not built yet.
+    fn tabulate_regular(&mut self) {
+        let grid = &self.grid;
+        if self.regular_from.len() == grid.levels.len() {
+            return;
+        }
+        self.regular_from = (0..grid.levels.len())
+            .map(|k| {
+                let s = grid.levels[k].shape;
+                let (nx, ny) = (s.nx as i64, s.ny as i64);
+                (-1..ny).flat_map(|fy| (-1..nx).map(move |fx| Self::all_free(grid, k, [fx, fy]))).collect()
+            })
+            .collect();
+    }
+
+    /// `all_free(grid, k, first)` from the table of `tabulate_regular` (computed for a first
+    /// node outside it).
+    #[inline(always)]
+    fn regular_stencil(grid: &Grid, table: &[Vec<bool>], k: usize, first: [i64; 2]) -> bool {
+        let s = &grid.levels[k].shape;
+        let (nx, ny) = (s.nx as i64, s.ny as i64);
+        let (i, j) = (first[0] + 1, first[1] + 1);
+        if (0..=nx).contains(&i) && (0..=ny).contains(&j) {
+            table[k][(i + (nx + 1) * j) as usize]
+        } else {
+            Self::all_free(grid, k, first)
+        }
+    }
+
     fn compute_stencils(&mut self) {
+        if self.grid.levels.len() > 1 {
+            self.tabulate_regular();
+        }
         let grid = &self.grid;
         let multilevel = grid.levels.len() > 1;
+        let table = &self.regular_from;
         let p = &self.points;
         self.stencils.resize(p.len(), Stencil::default());
         self.stencils
@@ -259,7 +298,7 @@ impl Solver {
                 let g = &grid.levels[k].shape;
                 let (fx, wx) = stencil(x.x, g.origin.x, g.h, lp);
                 let (fy, wy) = stencil(x.y, g.origin.y, g.h, lp);
-                let regular = !multilevel || Self::all_free(grid, k, [fx, fy]);
+                let regular = !multilevel || Self::regular_stencil(grid, table, k, [fx, fy]);
                 *s = Stencil { first: [fx, fy], wx, wy, level: k as u32, irregular: if regular { REGULAR } else { 0 } };
             });
         // composite weights for the points at level interfaces: computed in parallel in chunks
@@ -436,6 +475,54 @@ impl Solver {
             prescribed |= w > 0.0 && pic.get(n).copied().unwrap_or(false);
         });
         (dv, vg, prescribed)
+    }
+
+    /// The velocity gradients Σ v_i ⊗ ∇S_i of a regular point with the weights of its stencil
+    /// `s` and with those of `mid` (the same nodes, the weights at the middle of its path), each
+    /// summed over the nodes and in the order of `for_nodes`, and whether every node `mid`
+    /// weights has more mass than `cutoff`: one pass over the nodes for the three.
+    #[inline(always)]
+    fn gradients_at_start_and_middle(
+        levels: &[Level],
+        s: &Stencil,
+        mid: &Stencil,
+        vel: &[Vec2],
+        mass: &[f64],
+        cutoff: f64,
+    ) -> (Mat2, Mat2, bool) {
+        debug_assert!(s.irregular == REGULAR && s.first == mid.first && s.level == mid.level);
+        let lev = &levels[s.level as usize];
+        let sh = &lev.shape;
+        let cols = Self::axis_nodes(s.first[0], sh.nx, sh.periodic[0]);
+        let rows = Self::axis_nodes(s.first[1], sh.ny, sh.periodic[1]);
+        let (mut l, mut l_mid, mut massive) = (Mat2::ZERO, Mat2::ZERO, true);
+        // (a node `for_nodes` skips for a stencil adds nothing to its sum)
+        let weighs = |w: f64, g: Vec2| !(w == 0.0 && g.x == 0.0 && g.y == 0.0);
+        for (b, &row) in rows.iter().enumerate() {
+            if row == usize::MAX {
+                continue;
+            }
+            let base = lev.offset + row * sh.nx;
+            for (a, &col) in cols.iter().enumerate() {
+                if col == usize::MAX {
+                    continue;
+                }
+                let n = base + col;
+                let v = vel[n];
+                let ((sx, dx), (sy, dy)) = (s.wx[a], s.wy[b]);
+                let grad = Vec2::new(dx * sy, sx * dy);
+                if weighs(sx * sy, grad) {
+                    l += Mat2::from_cols(v * grad.x, v * grad.y);
+                }
+                let ((sx, dx), (sy, dy)) = (mid.wx[a], mid.wy[b]);
+                let grad = Vec2::new(dx * sy, sx * dy);
+                if weighs(sx * sy, grad) {
+                    massive &= mass[n] > cutoff;
+                    l_mid += Mat2::from_cols(v * grad.x, v * grad.y);
+                }
+            }
+        }
+        (l, l_mid, massive)
     }
 
     /// The three node indices along one axis from `first` on a level of `n` nodes, wrapped when
@@ -633,22 +720,27 @@ impl Solver {
                 // increment with the one at its middle (Hughes & Winget's midpoint rule), on the
                 // same nodes and only if all of them carry mass (an empty node's velocity is no
                 // velocity of the material)
-                let l = gradient(s);
-                let mut l_mid = l;
+                let mut mid = None;
                 if centred && s.irregular == REGULAR {
                     let g = &levels[s.level as usize].shape;
                     let x = (x_start[p] + x_now[p]) * 0.5;
                     let (fx, wx) = stencil(x.x, g.origin.x, g.h, half_width[p]);
                     let (fy, wy) = stencil(x.y, g.origin.y, g.h, half_width[p]);
                     if [fx, fy] == s.first {
-                        let mid = Stencil { wx, wy, ..*s };
-                        let mut massive = true;
-                        Self::for_nodes(levels, irr, &mid, |n, _, _| massive &= mass[n] > cutoff);
-                        if massive {
-                            l_mid = gradient(&mid);
-                        }
+                        mid = Some(Stencil { wx, wy, ..*s });
                     }
                 }
+                let (l, l_mid) = match mid {
+                    Some(mid) => {
+                        let (l, l_mid, massive) =
+                            Self::gradients_at_start_and_middle(levels, s, &mid, vel, mass, cutoff);
+                        (l, if massive { l_mid } else { l })
+                    }
+                    None => {
+                        let l = gradient(s);
+                        (l, l)
+                    }
+                };
                 let de = Sym2::sym(l_mid) * dt;
                 *eps += de;
                 *f = (Mat2::IDENTITY + l * dt) * *f;

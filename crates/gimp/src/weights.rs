@@ -24,7 +24,7 @@ pub fn ugimp(xi: f64, h: f64, lp: f64) -> (f64, f64) {
 #[inline(always)]
 pub fn stencil(x: f64, x0: f64, h: f64, lp: f64) -> (i64, [(f64, f64); 3]) {
     let s = (x - x0) / h;
-    let cell = s.floor();
+    let cell = nanoindent_core::floor::floor(s);
     // particles in the left half of a cell reach one node to the left, in the right half one to
     // the right (l_p ≤ h/2)
     let first = if s - cell < 0.5 { cell as i64 - 1 } else { cell as i64 };
