@@ -169,12 +169,13 @@ fn fit_at_node(mo: &Moments) -> Vec2 {
     rhs / s
 }
 
-/// The neighbour average of [`averaged_velocities`] with its search kept between calls, for a
-/// run that averages the same atoms at every continuum step: the atoms that can be neighbours
-/// of the selected ones (closer than the radius plus a skin of one radius when they were looked
-/// for) are looked for again only once some atom has moved half the skin, and only they are
-/// binned at a call. The bins and the order of the sums are those of `averaged_velocities`, so
-/// the numbers are too, bit for bit.
+/// The neighbour average of the atoms' velocities (the paper's §3.3) with its search kept
+/// between calls, for a run that averages the same atoms at every continuum step. Each sum runs
+/// over bins of the radius (from the box of all the atoms), bin by bin and within a bin in
+/// increasing atom index, so it does not depend on the thread count. Only the atoms that can be
+/// neighbours of the selected ones are binned: those closer than the radius plus a skin of one
+/// radius when they were looked for, looked for again once some atom has moved half the skin.
+/// The sums are therefore those of a search among all atoms, bit for bit.
 #[derive(Clone, Debug, Default)]
 pub struct VelocityAverager {
     /// The atoms that can be neighbours of the selected ones, in increasing index.
@@ -202,7 +203,7 @@ impl VelocityAverager {
     }
 
     /// The velocities `v` of the atoms `select` (positions `x`) averaged over all atoms closer
-    /// than `radius_a` (Å), in the order of `select`: the numbers of [`averaged_velocities`].
+    /// than `radius_a` (Å), in the order of `select`.
     pub fn average(&mut self, x: &[Vec2], v: &[Vec2], select: &[usize], radius_a: f64) -> &[Vec2] {
         self.out.clear();
         if x.is_empty() {
@@ -224,8 +225,7 @@ impl VelocityAverager {
             self.radius_a = radius_a;
             self.searches += 1;
         }
-        // the bins of `averaged_velocities` (from the box of all the atoms), the candidates alone
-        // in them
+        // bins of the radius from the box of all the atoms, the candidates alone in them
         let lo = x.par_iter().with_min_len(4096).copied().reduce(|| Vec2::splat(f64::MAX), Vec2::min);
         let hi = x.par_iter().with_min_len(4096).copied().reduce(|| Vec2::splat(f64::MIN), Vec2::max);
         let nb = floor2((hi - lo) / radius_a);
@@ -316,57 +316,8 @@ pub fn grid_to_point(grid: &Grid, node_v: &[Vec2], x: Vec2) -> Vec2 {
 
 /// Velocities of the atoms `select` averaged over each atom and its neighbours closer than
 /// `radius_a` (Å; 1.2 r0 takes the six nearest neighbours of the triangular lattice), in the
-/// order of `select`. Neighbours are looked for among all atoms; bins of the radius keep the
-/// search linear.
+/// order of `select`: a [`VelocityAverager`] used once (a run that averages at every step keeps
+/// one).
 pub fn averaged_velocities(x: &[Vec2], v: &[Vec2], select: &[usize], radius_a: f64) -> Vec<Vec2> {
-    if x.is_empty() {
-        return Vec::new();
-    }
-    // (minima and maxima are exact in any order)
-    let lo = x.par_iter().with_min_len(4096).copied().reduce(|| Vec2::splat(f64::MAX), Vec2::min);
-    let hi = x.par_iter().with_min_len(4096).copied().reduce(|| Vec2::splat(f64::MIN), Vec2::max);
-    let nb = floor2((hi - lo) / radius_a);
-    let (nx, ny) = (nb.x as usize + 1, nb.y as usize + 1);
-    let bin = |p: Vec2| {
-        let b = floor2((p - lo) / radius_a);
-        (b.x as usize).min(nx - 1) + nx * (b.y as usize).min(ny - 1)
-    };
-    // atoms by bin (CSR, increasing index within a bin)
-    let bins: Vec<usize> = x.par_iter().with_min_len(4096).map(|p| bin(*p)).collect();
-    let mut start = vec![0usize; nx * ny + 1];
-    for &b in &bins {
-        start[b + 1] += 1;
-    }
-    for k in 0..nx * ny {
-        start[k + 1] += start[k];
-    }
-    let mut fill = start.clone();
-    let mut atoms = vec![0usize; x.len()];
-    for (a, &b) in bins.iter().enumerate() {
-        atoms[fill[b]] = a;
-        fill[b] += 1;
-    }
-    let r2 = radius_a * radius_a;
-    // (each atom's mean on its own: the same sums with any thread count)
-    select
-        .par_iter()
-        .with_min_len(256)
-        .map(|&a| {
-            let b = bins[a];
-            let (bx, by) = ((b % nx) as i64, (b / nx) as i64);
-            let (mut sum, mut count) = (Vec2::ZERO, 0.0);
-            for j in (by - 1).max(0)..=(by + 1).min(ny as i64 - 1) {
-                for i in (bx - 1).max(0)..=(bx + 1).min(nx as i64 - 1) {
-                    let k = i as usize + nx * j as usize;
-                    for &o in &atoms[start[k]..start[k + 1]] {
-                        if (x[o] - x[a]).length_squared() < r2 {
-                            sum += v[o];
-                            count += 1.0;
-                        }
-                    }
-                }
-            }
-            sum / count
-        })
-        .collect()
+    VelocityAverager::default().average(x, v, select, radius_a).to_vec()
 }

@@ -118,7 +118,8 @@ fn neighbour_averaging_keeps_smooth_fields_and_damps_thermal_noise() {
 #[test]
 fn the_kept_neighbour_search_gives_the_averages_bit_for_bit() {
     // a crystal whose atoms wander further and further (past half the skin, so that the
-    // candidates are looked for again), against the search made afresh at every call
+    // candidates are looked for again), against the search made afresh at every call and, now
+    // and then, against all pairs
     let x0 = crystal(0.0, Mat2::IDENTITY);
     let select: Vec<usize> = (0..x0.len()).filter(|&k| x0[k].x > 30.0 && x0[k].x < 60.0 && x0[k].y > 20.0).collect();
     let mut rng = Stream::new(9, 1);
@@ -132,6 +133,14 @@ fn the_kept_neighbour_search_gives_the_averages_bit_for_bit() {
         let v: Vec<Vec2> = (0..x.len()).map(|_| Vec2::from(rng.normal_pair())).collect();
         let fresh = averaged_velocities(&x, &v, &select, 1.2 * R0);
         let kept = averager.average(&x, &v, &select, 1.2 * R0);
+        if call % 13 == 0 {
+            // the search made afresh finds every neighbour: against all pairs (another order)
+            for (k, &a) in select.iter().enumerate() {
+                let near: Vec<usize> = (0..x.len()).filter(|&o| (x[o] - x[a]).length() < 1.2 * R0).collect();
+                let mean = near.iter().fold(Vec2::ZERO, |s, &o| s + v[o]) / near.len() as f64;
+                assert!((mean - fresh[k]).length() < 1e-12, "call {call}, atom {a}");
+            }
+        }
         assert_eq!(fresh.len(), kept.len());
         for (k, (a, b)) in fresh.iter().zip(kept).enumerate() {
             assert!(a.x.to_bits() == b.x.to_bits() && a.y.to_bits() == b.y.to_bits(), "call {call}, atom {k}");
