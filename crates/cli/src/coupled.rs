@@ -33,6 +33,7 @@ use nanoindent_coupling::detection::{Detection, DetectionBand};
 use nanoindent_coupling::handshake::{VelocityAverager, Zone, Zones, atoms_to_nodes};
 use nanoindent_gimp::Solver;
 use nanoindent_md::Atoms;
+use nanoindent_md::system::AtomScope;
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -535,7 +536,8 @@ impl Coupling {
     /// relaxes the incommunicado atoms' velocities towards the continuum's by the exact
     /// Ornstein–Uhlenbeck update of their difference (damping and the noise of the band's
     /// temperature).
-    pub fn drive(&self, atoms: &mut Atoms, fraction: f64, dt_ps: f64, step: u64) {
+    /// In a partial step only the atoms `scope` keeps are moved.
+    pub fn drive(&self, atoms: &mut Atoms, scope: &AtomScope, fraction: f64, dt_ps: f64, step: u64) {
         let t0 = Instant::now();
         let (outer, band) = self.drive_weights.split_at(self.outer.len());
         let (tilde_rate, v_old, v_new) = (&self.tilde_rate, &self.v_old, &self.v_new);
@@ -543,6 +545,9 @@ impl Coupling {
         let grid_velocity = |w: &([(usize, f64); 8], usize)| grid_velocity(v_old, v_new, w, fraction);
         let (xs, vs) = (SharedMut::new(&mut atoms.x), SharedMut::new(&mut atoms.v));
         self.outer.par_iter().zip(outer).enumerate().with_min_len(256).for_each(|(i, (&k, w))| {
+            if !scope.keeps(k) {
+                return;
+            }
             let v = grid_velocity(w) + rate(i);
             // SAFETY: the outer atoms are distinct, each written by one thread.
             unsafe {
@@ -558,6 +563,9 @@ impl Coupling {
             let step_seed = self.seed ^ step.wrapping_mul(0xD1B5_4A32_D192_ED03);
             let ids = &atoms.id;
             self.band.par_iter().zip(band).enumerate().with_min_len(256).for_each(|(i, (&k, w))| {
+                if !scope.keeps(k) {
+                    return;
+                }
                 let v = grid_velocity(w) + rate(n_outer + i);
                 let noise = if sigma > 0.0 {
                     Vec2::from(Stream::new(step_seed, ids[k]).normal_pair()) * sigma

@@ -5,6 +5,7 @@
 use crate::model::{ContactLaw, MdModel};
 use nanoindent_core::{Shape, Vec2};
 use nanoindent_md::contact::{ForceContact, apply_potential};
+use nanoindent_md::system::AtomScope;
 use nanoindent_md::thermostat::Thermostat;
 use nanoindent_md::{Atoms, StepHooks};
 
@@ -28,20 +29,22 @@ pub struct IndentHooks<'a> {
 }
 
 impl StepHooks for IndentHooks<'_> {
-    fn pre_kick(&mut self, atoms: &mut Atoms, dt_ps: f64, step: u64) {
+    fn pre_kick(&mut self, atoms: &mut Atoms, scope: &AtomScope, dt_ps: f64, step: u64) {
         if let Some((coupling, fraction)) = self.drive {
-            coupling.drive(atoms, fraction, dt_ps, step);
+            coupling.drive(atoms, scope, fraction, dt_ps, step);
         }
         if let (ContactLaw::Force, Some(shape)) = (self.law, &self.shape) {
-            self.load = self.force_contact.pre_kick(shape, self.tip, atoms, dt_ps);
+            self.load = self.force_contact.pre_kick_in(shape, self.tip, atoms, scope, dt_ps);
+        } else {
+            self.force_contact.log_known(Vec2::ZERO);
         }
     }
 
-    fn post_force(&mut self, atoms: &mut Atoms, dt_ps: f64, step: u64) -> f64 {
+    fn post_force(&mut self, atoms: &mut Atoms, scope: &AtomScope, dt_ps: f64, step: u64) -> f64 {
         let mut energy = 0.0;
         match (self.law, &self.shape) {
             (_, None) => {}
-            (ContactLaw::Force, Some(_)) => self.force_contact.post_force(atoms),
+            (ContactLaw::Force, Some(_)) => self.force_contact.post_force_in(atoms, scope),
             (ContactLaw::Potential { stiffness, exponent }, Some(shape)) => {
                 let (load, e) = apply_potential(shape, self.tip, atoms, stiffness, exponent);
                 self.load = load;
@@ -51,6 +54,18 @@ impl StepHooks for IndentHooks<'_> {
         self.thermostat.post_force(atoms, dt_ps, step);
         energy
     }
+
+    fn per_atom_vectors(&mut self) -> Vec<&mut Vec<Vec2>> {
+        vec![self.force_contact.forces_mut()]
+    }
+}
+
+/// True if the steps of `model` may be partial when several processes share its pair work
+/// (`MdSystem::partial`): its hooks then act on each process's kept atoms alone. Not with the
+/// repulsive-potential contact (its load and energy are sums over all atoms in every step) or
+/// velocity rescaling (the temperature is one).
+pub fn may_step_partially(model: &MdModel) -> bool {
+    matches!(model.law, ContactLaw::Force) && !matches!(model.thermostat, Thermostat::Rescale { .. })
 }
 
 /// Advances the model by one step; returns (depth after the step in Å, force on the indenter in
@@ -79,6 +94,8 @@ fn step_with_indenter(
     if let Some(c) = model.coupling.as_mut() {
         let k = model.sys.step % c.substeps as u64;
         if k == 0 {
+            // (the continuum reads atoms of every process)
+            model.sys.synchronize();
             c.continuum_step(&model.sys.atoms);
         }
         fraction = (k as f64 + 0.5) / c.substeps as f64;

@@ -11,6 +11,8 @@
 //! Both return the force on the indenter, −Σ F (eV/Å); its y component is the load.
 
 use crate::atoms::Atoms;
+use crate::system::AtomScope;
+use nanoindent_core::comm::Comm;
 use nanoindent_core::units::{FORCE_OVER_MASS_TO_A_PER_PS2, MVV_TO_EV};
 use nanoindent_core::{Shape, Vec2};
 use rayon::prelude::*;
@@ -57,32 +59,94 @@ pub fn apply_potential(shape: &Shape, tip: Vec2, atoms: &mut Atoms, k: f64, n: f
 pub struct ForceContact {
     /// Contact force on each atom during the current step, eV/Å (zero for atoms not in contact).
     force: Vec<Vec2>,
+    /// Keep the force on the indenter of every step until [`ForceContact::resolve_loads`] (set
+    /// for a run of partial steps, in which one process does not know it).
+    #[serde(skip)]
+    pub log_loads: bool,
+    /// The steps since the last [`ForceContact::resolve_loads`] (with `log_loads`).
+    #[serde(skip)]
+    log: Vec<StepLoad>,
+    /// The contact forces of this process's own atoms in the partial steps of `log` (atom, eV/Å),
+    /// step by step, each step's in atom order.
+    #[serde(skip)]
+    pending: Vec<(u32, Vec2)>,
+}
+
+/// The force on the indenter in one logged step.
+#[derive(Clone, Copy, Debug)]
+enum StepLoad {
+    /// Known (a full step), eV/Å.
+    Known(Vec2),
+    /// A partial step in which this many of this process's own atoms touched.
+    Own(u32),
+}
+
+/// The force on the indenter from the contact forces `contacts` (atom, force on it in eV/Å) of
+/// one step, in atom order: summed chunk by chunk as [`ForceContact::pre_kick`] sums them, so
+/// that the result is the same bits.
+pub fn load_of(contacts: &[(u32, Vec2)]) -> Vec2 {
+    let (mut total, mut part, mut chunk) = (Vec2::ZERO, Vec2::ZERO, None);
+    for &(i, f) in contacts {
+        let c = i as usize / CHUNK;
+        if chunk != Some(c) {
+            if chunk.is_some() {
+                total += part;
+            }
+            chunk = Some(c);
+            part = Vec2::ZERO;
+        }
+        part -= f;
+    }
+    // (the chunks without contact add zeros, which change no sum that starts from +0)
+    if chunk.is_some() { total + part } else { total }
 }
 
 impl ForceContact {
     /// A contact model for `n` atoms.
     pub fn new(n: usize) -> Self {
-        ForceContact { force: vec![Vec2::ZERO; n] }
+        ForceContact { force: vec![Vec2::ZERO; n], ..Default::default() }
     }
 
     /// Before the first half-kick: replaces last step's contact forces in `atoms.f` by this step's,
     /// for the indenter tip at `tip_end` (its position at the end of the step). Returns the force
     /// on the indenter, eV/Å.
     pub fn pre_kick(&mut self, shape: &Shape, tip_end: Vec2, atoms: &mut Atoms, dt_ps: f64) -> Vec2 {
+        self.pre_kick_in(shape, tip_end, atoms, &AtomScope::ALL, dt_ps)
+    }
+
+    /// As [`ForceContact::pre_kick`] for the atoms `scope` keeps. In a partial step (a scope
+    /// that is not all atoms) the force on the indenter is not known to one process: it returns
+    /// the part from its own atoms, and keeps their contact forces until
+    /// [`ForceContact::resolve_loads`].
+    pub fn pre_kick_in(
+        &mut self,
+        shape: &Shape,
+        tip_end: Vec2,
+        atoms: &mut Atoms,
+        scope: &AtomScope,
+        dt_ps: f64,
+    ) -> Vec2 {
         self.force.resize(atoms.len(), Vec2::ZERO);
         let m = atoms.mass_amu;
         let accel = FORCE_OVER_MASS_TO_A_PER_PS2 / m;
         let to_force = 2.0 * m * MVV_TO_EV / (dt_ps * dt_ps);
-        let parts: Vec<(Vec2, f64)> = atoms
+        let partial = !scope.is_all();
+        let parts: Vec<(Vec2, Vec<(u32, Vec2)>)> = atoms
             .f
             .par_chunks_mut(CHUNK)
             .zip(self.force.par_chunks_mut(CHUNK))
             .zip(atoms.x.par_chunks(CHUNK))
             .zip(atoms.v.par_chunks(CHUNK))
             .zip(atoms.fixed.par_chunks(CHUNK))
-            .map(|((((f, fc), x), v), fixed)| {
+            .enumerate()
+            .map(|(c, ((((f, fc), x), v), fixed))| {
                 let mut on_indenter = Vec2::ZERO;
-                for ((((f, fc), x), v), &fixed) in f.iter_mut().zip(fc).zip(x).zip(v).zip(fixed) {
+                let mut own = Vec::new();
+                for (k, ((((f, fc), x), v), &fixed)) in f.iter_mut().zip(fc).zip(x).zip(v).zip(fixed).enumerate() {
+                    let i = c * CHUNK + k;
+                    if partial && !scope.keeps(i) {
+                        continue;
+                    }
                     // interatomic force alone: take off last step's contact force
                     *f -= *fc;
                     *fc = Vec2::ZERO;
@@ -96,18 +160,96 @@ impl ForceContact {
                     if let Some((d, normal)) = shape.penetration(tip_end, predicted) {
                         *fc = normal * (to_force * d);
                         *f += *fc;
-                        on_indenter -= *fc;
+                        if !partial || scope.owns(i) {
+                            on_indenter -= *fc;
+                            if partial {
+                                own.push((i as u32, *fc));
+                            }
+                        }
                     }
                 }
-                (on_indenter, 0.0)
+                (on_indenter, own)
             })
             .collect();
-        sum_chunks(parts).0
+        if partial {
+            let start = self.pending.len();
+            for (_, own) in &parts {
+                self.pending.extend_from_slice(own);
+            }
+            self.log.push(StepLoad::Own((self.pending.len() - start) as u32));
+        }
+        let load = parts.into_iter().fold(Vec2::ZERO, |a, (b, _)| a + b);
+        if !partial {
+            self.log_known(load);
+        }
+        load
+    }
+
+    /// With `log_loads`: keeps `load` (eV/Å) as the force on the indenter of a step with no
+    /// partial contact sum (a full step, or one without contact).
+    pub fn log_known(&mut self, load: Vec2) {
+        if self.log_loads {
+            self.log.push(StepLoad::Known(load));
+        }
     }
 
     /// After the force evaluation: adds this step's contact forces again, for the second half-kick.
     pub fn post_force(&self, atoms: &mut Atoms) {
-        atoms.f.par_iter_mut().with_min_len(CHUNK).zip(self.force.par_iter()).for_each(|(f, fc)| *f += *fc);
+        self.post_force_in(atoms, &AtomScope::ALL);
+    }
+
+    /// As [`ForceContact::post_force`] for the atoms `scope` keeps.
+    pub fn post_force_in(&self, atoms: &mut Atoms, scope: &AtomScope) {
+        let all = scope.is_all();
+        atoms.f.par_iter_mut().with_min_len(CHUNK).zip(self.force.par_iter()).enumerate().for_each(|(i, (f, fc))| {
+            if all || scope.keeps(i) {
+                *f += *fc
+            }
+        });
+    }
+
+    /// The forces on the indenter of the steps logged since the last call (see `log_loads`), step
+    /// by step, those of partial steps the same bits as full steps give: every process hands the
+    /// others its own atoms' contact forces of those steps. Every process must call it at the
+    /// same step.
+    pub fn resolve_loads(&mut self, comm: &dyn Comm) -> Vec<Vec2> {
+        let (size, steps) = (comm.size(), self.log.len());
+        let mut counts = vec![0.0; steps * size];
+        let local: Vec<f64> =
+            self.log.iter().map(|l| if let StepLoad::Own(c) = *l { f64::from(c) } else { 0.0 }).collect();
+        comm.all_gather(&local, &vec![steps; size], &mut counts);
+        let per_rank: Vec<usize> = counts.chunks(steps.max(1)).map(|c| c.iter().map(|&n| n as usize).sum()).collect();
+        let local: Vec<f64> = self.pending.iter().flat_map(|&(i, f)| [f64::from(i), f.x, f.y]).collect();
+        let lengths: Vec<usize> = per_rank.iter().map(|n| 3 * n).collect();
+        let mut all = vec![0.0; lengths.iter().sum()];
+        comm.all_gather(&local, &lengths, &mut all);
+        // where each rank's contacts of the next step start
+        let mut at: Vec<usize> = lengths.iter().scan(0, |acc, &n| Some(std::mem::replace(acc, *acc + n))).collect();
+        let mut loads = Vec::with_capacity(steps);
+        let mut step_contacts = Vec::new();
+        for j in 0..steps {
+            step_contacts.clear();
+            for r in 0..size {
+                let n = counts[r * steps + j] as usize;
+                for c in all[at[r]..at[r] + 3 * n].chunks_exact(3) {
+                    step_contacts.push((c[0] as u32, Vec2::new(c[1], c[2])));
+                }
+                at[r] += 3 * n;
+            }
+            step_contacts.sort_unstable_by_key(|c| c.0);
+            loads.push(match self.log[j] {
+                StepLoad::Known(l) => l,
+                StepLoad::Own(_) => load_of(&step_contacts),
+            });
+        }
+        self.log.clear();
+        self.pending.clear();
+        loads
+    }
+
+    /// The contact force on every atom in the current step (eV/Å), kept between steps.
+    pub fn forces_mut(&mut self) -> &mut Vec<Vec2> {
+        &mut self.force
     }
 }
 
@@ -152,6 +294,75 @@ mod tests {
         let p = atoms.x[0];
         assert!((p.y - p.x * 30f64.to_radians().tan()).abs() < 1e-12, "ends on the face");
         assert!(load.y > 0.0 && load.x < 0.0);
+    }
+
+    /// A 120 × 60 block of atoms (more than three chunks) with a cylinder pressed 4 Å into its top.
+    fn pressed_block() -> (Atoms, Shape, Vec2) {
+        let lat = nanoindent_core::TriangularLattice::new(2.556);
+        // (shuffled, so that the atoms under the tip fall into several chunks)
+        let block = lat.block(120, 60);
+        let n = block.len();
+        let mut atoms = Atoms::new((0..n).map(|k| block[(k * 7919) % n]).collect(), 63.546);
+        let top = atoms.x.iter().map(|x| x.y).fold(f64::MIN, f64::max);
+        for (k, v) in atoms.v.iter_mut().enumerate() {
+            *v = Vec2::new((k as f64 * 0.37).sin(), (k as f64 * 0.73).cos()) * 3.0;
+        }
+        (atoms, Shape::Cylinder { radius_a: 36.0 }, Vec2::new(150.3, top - 4.0))
+    }
+
+    #[test]
+    fn the_load_from_the_contacts_alone_is_the_bits_of_the_full_sum() {
+        let (mut atoms, shape, tip) = pressed_block();
+        let mut contact = ForceContact::new(atoms.len());
+        let load = contact.pre_kick(&shape, tip, &mut atoms, 0.002);
+        let contacts: Vec<(u32, Vec2)> =
+            contact.force.iter().enumerate().filter(|(_, f)| **f != Vec2::ZERO).map(|(i, f)| (i as u32, *f)).collect();
+        assert!(
+            contacts.len() > 10
+                && contacts.first().unwrap().0 as usize / CHUNK != contacts.last().unwrap().0 as usize / CHUNK,
+            "contacts in several chunks"
+        );
+        assert_eq!(load_of(&contacts).to_array().map(f64::to_bits), load.to_array().map(f64::to_bits));
+        assert_eq!(load_of(&[]), Vec2::ZERO);
+    }
+
+    #[test]
+    fn partial_steps_resolve_the_loads_of_full_ones() {
+        // two processes played by threads, owning alternate blocks of 500 atoms and keeping all;
+        // three steps with the tip going deeper
+        use nanoindent_core::comm::{Comm, ThreadGroup};
+        let (atoms0, shape, tip) = pressed_block();
+        let tips = [tip, tip - Vec2::new(0.0, 0.3), tip - Vec2::new(0.1, 0.6)];
+        let full: Vec<Vec2> = {
+            let (mut atoms, mut contact) = (atoms0.clone(), ForceContact::new(atoms0.len()));
+            tips.iter().map(|&t| contact.pre_kick(&shape, t, &mut atoms, 0.002)).collect()
+        };
+        let resolved: Vec<Vec<Vec2>> = std::thread::scope(|s| {
+            let handles: Vec<_> = ThreadGroup::new(2)
+                .into_iter()
+                .map(|c| {
+                    let atoms0 = &atoms0;
+                    s.spawn(move || {
+                        let n = atoms0.len();
+                        let own = (0..n).map(|i| (i / 500) % 2 == c.rank()).collect();
+                        let scope = AtomScope::from_masks(vec![true; n], own);
+                        let (mut atoms, mut contact) = (atoms0.clone(), ForceContact::new(n));
+                        contact.log_loads = true;
+                        for &t in &tips {
+                            contact.pre_kick_in(&shape, t, &mut atoms, &scope, 0.002);
+                        }
+                        contact.resolve_loads(&c)
+                    })
+                })
+                .collect();
+            handles.into_iter().map(|h| h.join().unwrap()).collect()
+        });
+        for r in resolved {
+            assert_eq!(r.len(), 3);
+            for (a, b) in r.iter().zip(&full) {
+                assert_eq!(a.to_array().map(f64::to_bits), b.to_array().map(f64::to_bits));
+            }
+        }
     }
 
     #[test]

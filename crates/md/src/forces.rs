@@ -64,8 +64,18 @@ pub struct EamForces {
     pub comm: Option<Arc<dyn Comm>>,
     #[serde(skip)]
     share: Option<StripeShare>,
+    /// With several processes: hand the others the forces of this process's first and last
+    /// stripe only (all that their partial steps integrate of its atoms; see
+    /// [`crate::system::MdSystem::partial`]), not of all its atoms. Per-atom energies and virials
+    /// are still handed round for every atom.
+    #[serde(skip)]
+    pub boundary_forces_only: bool,
     #[serde(skip)]
     buffers: ExchangeBuffers,
+    /// Per stripe, whether its owner's atoms have moved far (scratch of
+    /// `compute_unless_moved_far`).
+    #[serde(skip)]
+    buffers_flags: Vec<f64>,
 }
 
 /// Sets `v` to `n` zeros (in parallel: it is done at every step).
@@ -136,13 +146,46 @@ impl EamForces {
             pass_seconds: [0.0; 3],
             comm: None,
             share: None,
+            boundary_forces_only: false,
             buffers: ExchangeBuffers::default(),
+            buffers_flags: Vec::new(),
         }
+    }
+
+    /// This process's share of the pair work for the list it was last computed with (none with
+    /// one process, or before the first evaluation).
+    pub fn share(&self) -> Option<&StripeShare> {
+        let size = self.comm.as_ref().map_or(1, |c| c.size());
+        self.share.as_ref().filter(|sh| size > 1 && sh.stripe_bounds.len() == size + 1)
     }
 
     /// Computes forces (and per-atom energies and virials if asked) of `atoms` with the list `nl`
     /// (built for these positions); returns the total potential energy, eV.
     pub fn compute(&mut self, atoms: &mut Atoms, nl: &NeighborList, opts: ForceOptions) -> f64 {
+        self.compute_or_rebuild(atoms, nl, opts, None).expect("no process asks for a rebuild")
+    }
+
+    /// As [`EamForces::compute`], but each process also says whether one of its atoms has moved
+    /// more than half the skin (`moved_far`, handed round with the densities, so that it costs
+    /// no message of its own): if any has, it stops after the density pass and returns `None`
+    /// (the list must be rebuilt, and the forces computed again). The forces are then untouched.
+    pub fn compute_unless_moved_far(
+        &mut self,
+        atoms: &mut Atoms,
+        nl: &NeighborList,
+        opts: ForceOptions,
+        moved_far: bool,
+    ) -> Option<f64> {
+        self.compute_or_rebuild(atoms, nl, opts, Some(moved_far))
+    }
+
+    fn compute_or_rebuild(
+        &mut self,
+        atoms: &mut Atoms,
+        nl: &NeighborList,
+        opts: ForceOptions,
+        moved_far: Option<bool>,
+    ) -> Option<f64> {
         let n = atoms.len();
         let eam = &self.eam;
         let cutsq = eam.cutoff_sq();
@@ -236,10 +279,22 @@ impl EamForces {
             // SAFETY: slot 2s belongs to this stripe.
             unsafe { *stripe_e.get(2 * s) = pair_energy };
         });
+        let mut moved = moved_far.unwrap_or(false);
         if let Some(c) = &comm {
             // the densities (and pair energies) from the processes that own the atoms: all of
             // them for per-atom energies, else those of the stripes next to this process's (all
-            // that its pair work reads of other processes' atoms)
+            // that its pair work reads of other processes' atoms); and, one number per stripe,
+            // whether their owners' atoms have moved far
+            let flags = moved_far.map(|m| {
+                let mut f = std::mem::take(&mut self.buffers_flags);
+                f.clear();
+                f.resize(nl.stripe_count(), 0.0);
+                for s in share.stripes_of(share.rank) {
+                    f[s] = f64::from(u8::from(m));
+                }
+                f
+            });
+            let mut flags = flags;
             let (rho, e) = (&mut self.rho, &mut atoms.energy);
             let (rho_in, e_in) = (SharedMut::new(rho), SharedMut::new(e));
             let part = if want_energy { Part::All } else { Part::Boundary };
@@ -258,9 +313,18 @@ impl EamForces {
                         *e_in.get(i) = v[1];
                     }
                 },
-                (None, 0),
+                (flags.as_deref_mut(), 1),
                 &mut self.buffers,
             );
+            if let Some(f) = flags {
+                moved = f.iter().any(|&x| x != 0.0);
+                self.buffers_flags = f;
+            }
+        }
+        if moved {
+            self.share = Some(share);
+            self.pass_seconds[0] += t0.elapsed().as_secs_f64();
+            return None;
         }
         let t1 = std::time::Instant::now();
 
@@ -335,10 +399,13 @@ impl EamForces {
             }
         });
         if let Some(c) = &comm {
-            // every atom's force (and virial) and every stripe's energies from their owners
+            // every atom's force (and virial), or for a partial step those of the boundary
+            // stripes, and every stripe's energies from their owners
             let (f_io, v_io) = (SharedMut::new(&mut atoms.f), SharedMut::new(&mut atoms.virial));
+            let part =
+                if self.boundary_forces_only && !want_virial && !want_energy { Part::Boundary } else { Part::All };
             Exchange { comm: c.as_ref(), share: &share, nl }.run(
-                (2 + 3 * usize::from(want_virial), Part::All),
+                (2 + 3 * usize::from(want_virial), part),
                 // SAFETY (both closures): serial, and each atom is packed or unpacked once.
                 |i, out| unsafe {
                     let f = *f_io.get(i);
@@ -364,6 +431,6 @@ impl EamForces {
         self.pass_seconds[1] += (t2 - t1).as_secs_f64();
         self.pass_seconds[2] += (t3 - t2).as_secs_f64();
         // stripe by stripe, in stripe order: the same sum on any number of processes
-        self.stripe_energy.iter().sum()
+        Some(self.stripe_energy.iter().sum())
     }
 }

@@ -17,8 +17,15 @@ pub fn initial_integrate(atoms: &mut Atoms, dt_ps: f64) {
 /// As [`initial_integrate`], and also returns the largest squared displacement (Å²) of any atom
 /// from `reference` (positions at the last neighbour-list build; empty: not tracked, returns 0).
 pub fn initial_integrate_tracking(atoms: &mut Atoms, dt_ps: f64, reference: &[Vec2]) -> f64 {
+    initial_integrate_kept(atoms, dt_ps, reference, &[])
+}
+
+/// As [`initial_integrate_tracking`] for the atoms `kept` marks only (empty: all of them); the
+/// others neither move nor count in the displacement.
+pub fn initial_integrate_kept(atoms: &mut Atoms, dt_ps: f64, reference: &[Vec2], kept: &[bool]) -> f64 {
     let h = 0.5 * dt_ps * FORCE_OVER_MASS_TO_A_PER_PS2 / atoms.mass_amu;
     let track = reference.len() == atoms.x.len();
+    let all = kept.is_empty();
     atoms
         .x
         .par_iter_mut()
@@ -28,6 +35,9 @@ pub fn initial_integrate_tracking(atoms: &mut Atoms, dt_ps: f64, reference: &[Ve
         .zip(atoms.fixed.par_iter())
         .enumerate()
         .map(|(k, (((x, v), f), &fixed))| {
+            if !all && !kept[k] {
+                return 0.0;
+            }
             if !fixed {
                 *v += *f * h;
                 *x += *v * dt_ps;
@@ -39,14 +49,25 @@ pub fn initial_integrate_tracking(atoms: &mut Atoms, dt_ps: f64, reference: &[Ve
 
 /// Second half: half-kick of the mobile atoms with the new forces.
 pub fn final_integrate(atoms: &mut Atoms, dt_ps: f64) {
+    final_integrate_kept(atoms, dt_ps, &[]);
+}
+
+/// As [`final_integrate`] for the atoms `kept` marks only (empty: all of them).
+pub fn final_integrate_kept(atoms: &mut Atoms, dt_ps: f64, kept: &[bool]) {
     let h = 0.5 * dt_ps * FORCE_OVER_MASS_TO_A_PER_PS2 / atoms.mass_amu;
-    atoms.v.par_iter_mut().with_min_len(MIN_LEN).zip(atoms.f.par_iter()).zip(atoms.fixed.par_iter()).for_each(
-        |((v, f), &fixed)| {
-            if !fixed {
+    let all = kept.is_empty();
+    atoms
+        .v
+        .par_iter_mut()
+        .with_min_len(MIN_LEN)
+        .zip(atoms.f.par_iter())
+        .zip(atoms.fixed.par_iter())
+        .enumerate()
+        .for_each(|(k, ((v, f), &fixed))| {
+            if !fixed && (all || kept[k]) {
                 *v += *f * h;
             }
-        },
-    );
+        });
 }
 
 /// Kinetic energy of the mobile atoms, eV.

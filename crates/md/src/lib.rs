@@ -5,7 +5,8 @@
 //! ([`eam`], [`forces`]); time integration is velocity Verlet ([`integrate`]). Force and
 //! neighbour loops run on rayon threads and give bitwise the same numbers for any thread count; with several processes (MPI ranks) each
 //! computes the pairs of its own stripes of atoms and hands the results to the others
-//! ([`decompose`]), with the same numbers again.
+//! ([`decompose`]), and may integrate only its own and ghost atoms ([`MdSystem::partial`]), with
+//! the same numbers again.
 
 pub mod atoms;
 pub mod cauchy_born;

@@ -12,7 +12,7 @@ use crate::eam::Eam;
 use crate::forces::ForceOptions;
 use crate::neighbor::NeighborError;
 use crate::simbox::SimBox;
-use crate::system::{MdSystem, StepHooks};
+use crate::system::{AtomScope, MdSystem, StepHooks};
 use crate::thermostat::Thermostat;
 use crate::velocity::create_velocities;
 use nanoindent_core::units::MVV_TO_EV;
@@ -48,7 +48,7 @@ impl Default for ThermalStressRun {
 struct Hold(Thermostat);
 
 impl StepHooks for Hold {
-    fn post_force(&mut self, atoms: &mut Atoms, dt_ps: f64, step: u64) -> f64 {
+    fn post_force(&mut self, atoms: &mut Atoms, _scope: &AtomScope, dt_ps: f64, step: u64) -> f64 {
         self.0.post_force(atoms, dt_ps, step);
         0.0
     }

@@ -4,6 +4,7 @@ mod common;
 use nanoindent_core::Vec2;
 use nanoindent_md::cauchy_born::lattice_properties;
 use nanoindent_md::integrate::temperature;
+use nanoindent_md::system::AtomScope;
 use nanoindent_md::thermostat::Thermostat;
 use nanoindent_md::velocity::create_velocities;
 use nanoindent_md::{Atoms, Eam, MdSystem, SimBox, StepHooks};
@@ -11,7 +12,7 @@ use nanoindent_md::{Atoms, Eam, MdSystem, SimBox, StepHooks};
 struct Hooks(Thermostat);
 
 impl StepHooks for Hooks {
-    fn post_force(&mut self, atoms: &mut Atoms, dt_ps: f64, step: u64) -> f64 {
+    fn post_force(&mut self, atoms: &mut Atoms, _scope: &AtomScope, dt_ps: f64, step: u64) -> f64 {
         self.0.post_force(atoms, dt_ps, step);
         0.0
     }

@@ -211,6 +211,9 @@ pub fn run(b: Bench) -> Result<()> {
     let comm = crate::processes::comm();
     if comm.size() > 1 {
         sys.forces.comm = Some(comm.clone());
+        // each process integrates its own and ghost atoms (the first step, before the shares
+        // are made, is a full one)
+        sys.partial = true;
     }
     sys.forces.pass_seconds = [0.0; 3];
     let e0 = sys.potential_energy + nanoindent_md::integrate::kinetic_energy(&sys.atoms);
@@ -218,6 +221,7 @@ pub fn run(b: Bench) -> Result<()> {
     for _ in 0..a.steps {
         sys.step()?;
     }
+    sys.synchronize_all(&mut []);
     let seconds = t0.elapsed().as_secs_f64();
     let e1 = sys.potential_energy + nanoindent_md::integrate::kinetic_energy(&sys.atoms);
     let n = sys.atoms.len();

@@ -561,11 +561,23 @@ pub fn run(a: RunArgs) -> Result<()> {
     let forces_s0: f64 = model.sys.forces.pass_seconds.iter().sum();
     let continuum_s0 = model.coupling.as_ref().map_or(0.0, |c| c.seconds.get());
     let gimp_s0 = model.coupling.as_ref().map_or(0.0, |c| c.gimp_seconds);
+    // with several processes each integrates its own and ghost atoms (docs/parallel.md): all
+    // atoms are brought up to date before anything reads them, and the loads of the steps
+    // between outputs are put together at the outputs
+    let partial = comm.size() > 1 && crate::indent::may_step_partially(&model);
+    model.sys.partial = partial;
+    force_contact.log_loads = partial;
     while model.sys.step < total_steps {
         // (all processes stop at the same step)
         let stop = comm.any(crate::checkpointing::stop_requested());
         let s = model.sys.step;
         if stop || (checkpoint_every > 0 && s > start && s % checkpoint_every == 0) {
+            if partial {
+                for l in force_contact.resolve_loads(comm.as_ref()) {
+                    mean.add(l.y);
+                }
+                model.sys.synchronize_all(&mut [force_contact.forces_mut()]);
+            }
             if stop {
                 log.line(&format!("t = {:.3} ps: interrupted; checkpoint written at step {s}", s as f64 * dt))?;
             }
@@ -586,12 +598,25 @@ pub fn run(a: RunArgs) -> Result<()> {
         let s = s + 1;
         let dump_now = (dump_every > 0 && s % dump_every == 0) || s == total_steps;
         model.sys.options.per_atom_energy = dump_now;
-        let (depth, load) = step(&mut model, &mut force_contact)?;
+        let (depth, mut load) = step(&mut model, &mut force_contact)?;
         let time = s as f64 * dt;
-        mean.add(load.y);
+        let output_now = s % every == 0 || s == total_steps;
+        let detect_now = model.coupling.as_ref().is_some_and(|c| c.detection_every > 0 && s % c.detection_every == 0);
+        if !partial {
+            mean.add(load.y);
+        } else {
+            if output_now {
+                for l in force_contact.resolve_loads(comm.as_ref()) {
+                    mean.add(l.y);
+                    load = l;
+                }
+            }
+            if output_now || detect_now || dump_now {
+                model.sys.synchronize();
+            }
+        }
         if let Some(c) = model.coupling.as_mut()
-            && c.detection_every > 0
-            && s % c.detection_every == 0
+            && detect_now
         {
             for r in c.return_held(&mut model.sys.atoms) {
                 let found = match r.found {
@@ -634,7 +659,7 @@ pub fn run(a: RunArgs) -> Result<()> {
             stage = model.motion.stage_index();
             log.line(&format!("t = {time:.3} ps: stage {stage} begins at depth {depth:.4} Å"))?;
         }
-        if s % every == 0 || s == total_steps {
+        if output_now {
             let load_nn = load.y * EV_PER_A_TO_NN;
             let per_length = load.y * EV_PER_A2_TO_N_PER_M / model.thickness_a;
             let mean_nn = mean.take() * EV_PER_A_TO_NN;
@@ -687,6 +712,9 @@ pub fn run(a: RunArgs) -> Result<()> {
         }
     }
     progress.finish();
+    model.sys.synchronize_all(&mut [force_contact.forces_mut()]);
+    model.sys.partial = false;
+    force_contact.log_loads = false;
     let loop_s = t_loop.elapsed().as_secs_f64();
     let (max_load, depth_at_max, drop_index) = curve_summary(&curve);
     let drop = drop_index.map(|k| serde_json::json!({"depth_A": curve[k].0, "load_nN": curve[k].1}));
