@@ -388,6 +388,12 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
 }
 
 impl Coupling {
+    /// True if the next continuum step reads the atoms' velocities (at its first step: later
+    /// ones take the atoms' mean velocities from their positions).
+    pub fn reads_velocities(&self) -> bool {
+        self.history.is_empty()
+    }
+
     /// The start of a continuum step: the inner zone's grid nodes take the velocity field of the
     /// atoms there, then the GIMP step; the grid velocities of its start and end are kept for
     /// the outer atoms.

@@ -94,8 +94,13 @@ fn step_with_indenter(
     if let Some(c) = model.coupling.as_mut() {
         let k = model.sys.step % c.substeps as u64;
         if k == 0 {
-            // (the continuum reads atoms of every process)
-            model.sys.synchronize();
+            // (the continuum reads atoms of every process: their positions, and their
+            // velocities at its first step)
+            if c.reads_velocities() {
+                model.sys.synchronize();
+            } else {
+                model.sys.synchronize_positions();
+            }
             c.continuum_step(&model.sys.atoms);
         }
         fraction = (k as f64 + 0.5) / c.substeps as f64;

@@ -45,14 +45,28 @@ pub struct MdSystem {
     /// The atoms this process keeps up to date in partial steps.
     #[serde(skip)]
     scope: AtomScope,
-    /// Positions and velocities of atoms outside the scope are stale.
+    /// Positions of atoms outside the scope are stale.
     #[serde(skip)]
-    stale_motion: bool,
+    stale_positions: bool,
+    /// Velocities of atoms outside the scope are stale.
+    #[serde(skip)]
+    stale_velocities: bool,
     /// Forces (and hook vectors) of atoms outside the scope are stale.
     #[serde(skip)]
     stale_forces: bool,
     #[serde(skip)]
     buffers: ExchangeBuffers,
+}
+
+/// What [`MdSystem::exchange_own_atoms`] hands round.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Handed {
+    /// Positions.
+    Positions,
+    /// Positions and velocities.
+    Motion,
+    /// Positions, velocities, forces and the hooks' per-atom vectors.
+    All,
 }
 
 /// The atoms one process keeps up to date in partial steps (empty masks: every atom, and each
@@ -115,7 +129,8 @@ impl MdSystem {
             step: 0,
             partial: false,
             scope: AtomScope::default(),
-            stale_motion: false,
+            stale_positions: false,
+            stale_velocities: false,
             stale_forces: false,
             buffers: ExchangeBuffers::default(),
         };
@@ -176,7 +191,7 @@ impl MdSystem {
                         // the list is made from every atom: all of them up to date first (the
                         // atoms' owners and ghosts change with the list)
                         self.scope = std::mem::take(&mut scope);
-                        self.exchange_own_atoms(true, &mut hooks.per_atom_vectors());
+                        self.exchange_own_atoms(Handed::All, &mut hooks.per_atom_vectors());
                         self.scope = AtomScope::default();
                     }
                     self.nlist.build(&mut self.atoms.x, &self.bx)?;
@@ -195,7 +210,8 @@ impl MdSystem {
         final_integrate_kept(&mut self.atoms, self.dt_ps, scope.kept_mask());
         if partial {
             self.scope = scope;
-            self.stale_motion = true;
+            self.stale_positions = true;
+            self.stale_velocities = true;
             self.stale_forces = true;
         }
         self.step += 1;
@@ -206,15 +222,23 @@ impl MdSystem {
     /// full ones).
     pub fn scope(&self) -> &AtomScope {
         static ALL: AtomScope = AtomScope::ALL;
-        if self.stale_motion || self.partial { &self.scope } else { &ALL }
+        if self.stale_positions || self.partial { &self.scope } else { &ALL }
     }
 
     /// After partial steps: every atom's position and velocity up to date on this process again
     /// (each process hands its own atoms' to all). Forces of atoms outside the scope stay stale;
     /// [`MdSystem::synchronize_all`] brings them too.
     pub fn synchronize(&mut self) {
-        if self.stale_motion {
-            self.exchange_own_atoms(false, &mut []);
+        if self.stale_positions || self.stale_velocities {
+            self.exchange_own_atoms(Handed::Motion, &mut []);
+        }
+    }
+
+    /// As [`MdSystem::synchronize`] for the positions alone (half the numbers), for readers of
+    /// positions only; the velocities of atoms outside the scope stay stale.
+    pub fn synchronize_positions(&mut self) {
+        if self.stale_positions {
+            self.exchange_own_atoms(Handed::Positions, &mut []);
         }
     }
 
@@ -222,18 +246,23 @@ impl MdSystem {
     /// the contact forces kept between steps): after it every atom is as a full step leaves it,
     /// and full steps may follow.
     pub fn synchronize_all(&mut self, extra: &mut [&mut Vec<Vec2>]) {
-        if self.stale_motion || self.stale_forces {
-            self.exchange_own_atoms(true, extra);
+        if self.stale_positions || self.stale_velocities || self.stale_forces {
+            self.exchange_own_atoms(Handed::All, extra);
         }
     }
 
-    /// Hands this process's own atoms' positions and velocities (and, with `forces`, their forces
-    /// and `extra` vectors) to all processes, and takes theirs.
-    fn exchange_own_atoms(&mut self, forces: bool, extra: &mut [&mut Vec<Vec2>]) {
+    /// Hands this process's own atoms' positions (and velocities, and their forces and `extra`
+    /// vectors, as `what` says) to all processes, and takes theirs.
+    fn exchange_own_atoms(&mut self, what: Handed, extra: &mut [&mut Vec<Vec2>]) {
         let (Some(comm), Some(share)) = (self.forces.comm.as_deref(), self.forces.share()) else {
             return;
         };
-        let width = if forces { 6 + 2 * extra.len() } else { 4 };
+        let (velocities, forces) = (what != Handed::Positions, what == Handed::All);
+        let width = match what {
+            Handed::Positions => 2,
+            Handed::Motion => 4,
+            Handed::All => 6 + 2 * extra.len(),
+        };
         let atoms = &mut self.atoms;
         let (x, v, f) = (
             nanoindent_core::parallel::SharedMut::new(&mut atoms.x),
@@ -245,8 +274,12 @@ impl MdSystem {
             (width, Part::All),
             // SAFETY (both closures): serial, and each atom is packed or unpacked once.
             |i, out| unsafe {
-                let (xi, vi) = (*x.get(i), *v.get(i));
-                out[..4].copy_from_slice(&[xi.x, xi.y, vi.x, vi.y]);
+                let xi = *x.get(i);
+                out[..2].copy_from_slice(&[xi.x, xi.y]);
+                if velocities {
+                    let vi = *v.get(i);
+                    out[2..4].copy_from_slice(&[vi.x, vi.y]);
+                }
                 if forces {
                     let fi = *f.get(i);
                     out[4..6].copy_from_slice(&[fi.x, fi.y]);
@@ -258,7 +291,9 @@ impl MdSystem {
             },
             |i, w| unsafe {
                 *x.get(i) = Vec2::new(w[0], w[1]);
-                *v.get(i) = Vec2::new(w[2], w[3]);
+                if velocities {
+                    *v.get(i) = Vec2::new(w[2], w[3]);
+                }
                 if forces {
                     *f.get(i) = Vec2::new(w[4], w[5]);
                     for (k, e) in extra.iter().enumerate() {
@@ -269,7 +304,10 @@ impl MdSystem {
             (None, 0),
             &mut self.buffers,
         );
-        self.stale_motion = false;
+        self.stale_positions = false;
+        if velocities {
+            self.stale_velocities = false;
+        }
         if forces {
             self.stale_forces = false;
         }
@@ -301,7 +339,10 @@ impl MdSystem {
     /// Panics if atoms are stale after partial steps (a full step or a force evaluation would use
     /// them).
     fn assert_synchronized(&self) {
-        assert!(!self.stale_motion && !self.stale_forces, "atoms are stale after partial steps: synchronize_all first");
+        assert!(
+            !self.stale_positions && !self.stale_velocities && !self.stale_forces,
+            "atoms are stale after partial steps: synchronize_all first"
+        );
     }
 
     /// One plain NVE step.

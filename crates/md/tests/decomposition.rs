@@ -126,8 +126,9 @@ impl StepHooks for Push {
     }
 }
 
-/// Positions every seventh step (after bringing all atoms up to date), then positions,
-/// velocities, forces, the pushes and the energy at the end, with partial steps or not.
+/// Positions every seventh step and velocities every eleventh (after bringing all atoms' up to
+/// date), then positions, velocities, forces, the pushes and the energy at the end, with partial
+/// steps or not.
 type Trajectory = (Vec<Vec<Vec2>>, Vec<Vec2>, Vec<Vec2>, Vec<Vec2>, Vec<Vec2>, f64, u64);
 
 fn pushed(mut sys: MdSystem, comm: Option<Arc<dyn Comm>>, partial: bool, steps: u64) -> Trajectory {
@@ -139,8 +140,12 @@ fn pushed(mut sys: MdSystem, comm: Option<Arc<dyn Comm>>, partial: bool, steps: 
     for s in 1..=steps {
         sys.step_with(&mut push).unwrap();
         if s % 7 == 0 {
-            sys.synchronize();
+            sys.synchronize_positions();
             frames.push(sys.atoms.x.clone());
+        }
+        if s % 11 == 0 {
+            sys.synchronize();
+            frames.push(sys.atoms.v.clone());
         }
     }
     sys.synchronize_all(&mut [&mut push.force]);
@@ -163,7 +168,7 @@ fn partial_steps_keep_the_bits_of_one_process() {
             });
             for (rank, r) in results.iter().enumerate() {
                 let what = format!("periodic_y {periodic_y}, {size} processes, rank {rank}");
-                assert!(r.0 == serial.0, "{what}: positions after synchronize");
+                assert!(r.0 == serial.0, "{what}: positions or velocities after synchronize");
                 assert!(r.1 == serial.1 && r.2 == serial.2, "{what}: final positions or velocities");
                 assert!(r.3 == serial.3 && r.4 == serial.4, "{what}: forces or pushes");
                 assert_eq!(r.5.to_bits(), serial.5.to_bits(), "{what}: energy");
