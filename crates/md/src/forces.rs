@@ -75,7 +75,7 @@ pub struct EamForces {
     /// Per stripe, whether its owner's atoms have moved far (scratch of
     /// `compute_unless_moved_far`).
     #[serde(skip)]
-    buffers_flags: Vec<f64>,
+    moved_flags: Vec<f64>,
 }
 
 /// Sets `v` to `n` zeros (in parallel: it is done at every step).
@@ -148,7 +148,7 @@ impl EamForces {
             share: None,
             boundary_forces_only: false,
             buffers: ExchangeBuffers::default(),
-            buffers_flags: Vec::new(),
+            moved_flags: Vec::new(),
         }
     }
 
@@ -285,8 +285,8 @@ impl EamForces {
             // them for per-atom energies, else those of the stripes next to this process's (all
             // that its pair work reads of other processes' atoms); and, one number per stripe,
             // whether their owners' atoms have moved far
-            let flags = moved_far.map(|m| {
-                let mut f = std::mem::take(&mut self.buffers_flags);
+            let mut flags = moved_far.map(|m| {
+                let mut f = std::mem::take(&mut self.moved_flags);
                 f.clear();
                 f.resize(nl.stripe_count(), 0.0);
                 for s in share.stripes_of(share.rank) {
@@ -294,7 +294,6 @@ impl EamForces {
                 }
                 f
             });
-            let mut flags = flags;
             let (rho, e) = (&mut self.rho, &mut atoms.energy);
             let (rho_in, e_in) = (SharedMut::new(rho), SharedMut::new(e));
             let part = if want_energy { Part::All } else { Part::Boundary };
@@ -318,7 +317,7 @@ impl EamForces {
             );
             if let Some(f) = flags {
                 moved = f.iter().any(|&x| x != 0.0);
-                self.buffers_flags = f;
+                self.moved_flags = f;
             }
         }
         if moved {
