@@ -169,7 +169,7 @@ impl MdSystem {
         } else {
             self.refresh_scope();
         }
-        let mut scope = if partial { std::mem::take(&mut self.scope) } else { AtomScope::ALL };
+        let scope = if partial { std::mem::take(&mut self.scope) } else { AtomScope::ALL };
         hooks.pre_kick(&mut self.atoms, &scope, self.dt_ps, self.step);
         let max_sq =
             initial_integrate_kept(&mut self.atoms, self.dt_ps, self.nlist.positions_at_build(), scope.kept_mask());
@@ -190,9 +190,7 @@ impl MdSystem {
                     if partial {
                         // the list is made from every atom: all of them up to date first (the
                         // atoms' owners and ghosts change with the list)
-                        self.scope = std::mem::take(&mut scope);
                         self.exchange_own_atoms(Handed::All, &mut hooks.per_atom_vectors());
-                        self.scope = AtomScope::default();
                     }
                     self.nlist.build(&mut self.atoms.x, &self.bx)?;
                 }
