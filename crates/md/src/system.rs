@@ -162,8 +162,8 @@ impl MdSystem {
     /// With [`MdSystem::partial`] and several processes the step is partial (see there); the
     /// hooks get the scope of the kept atoms.
     pub fn step_with(&mut self, hooks: &mut impl StepHooks) -> Result<(), NeighborError> {
-        let comm = self.forces.comm.clone().filter(|c| c.size() > 1);
-        let partial = self.partial && comm.is_some() && self.forces.share().is_some();
+        // (a share exists only with several processes)
+        let partial = self.partial && self.forces.share().is_some();
         if !partial {
             self.assert_synchronized();
         } else {
