@@ -469,6 +469,34 @@ impl Coupling {
             }
             dd.superposition.apply(&mut self.solver, &dd.set, self.dt_ps, None);
         }
+        // the grid functions at the driven atoms, for the MD steps up to the next continuum step
+        let (g, offset) = (&self.solver.grid, self.offset);
+        self.outer
+            .par_iter()
+            .chain(self.band.par_iter())
+            .with_min_len(256)
+            .map(|&k| g.hat_weights(atoms.x[k] + offset))
+            .collect_into_vec(&mut self.drive_weights);
+        if let Some(share) = self.solver.share.as_mut() {
+            // with a shared continuum every process needs the grid velocities at those nodes
+            // after the step, and at its start (`v_new`, for the nodes the last step's share
+            // did not hand to all)
+            let g = &self.solver.grid;
+            let mut read = vec![false; g.node_count()];
+            for (w, count) in &self.drive_weights {
+                for e in &w[..*count] {
+                    read[e.0] = true;
+                }
+            }
+            let missing: Vec<u32> = (0..read.len() as u32)
+                .filter(|&n| read[n as usize] && !share.read_nodes.get(n as usize).copied().unwrap_or(false))
+                .collect();
+            if !missing.is_empty() {
+                share.share_node_values(&missing, &mut self.v_new);
+            }
+            // (with the nodes next to them, which atoms moving within a cell reach)
+            share.read_nodes = with_neighbours(g, &read);
+        }
         let t_gimp = Instant::now();
         self.solver.step(self.dt_ps);
         self.gimp_seconds += t_gimp.elapsed().as_secs_f64();
@@ -524,17 +552,16 @@ impl Coupling {
             self.scratch_u = end;
         }
         self.time_ps += self.dt_ps;
-        let g = &self.solver.grid;
-        let offset = self.offset;
-        self.outer
-            .par_iter()
-            .chain(self.band.par_iter())
-            .with_min_len(256)
-            .map(|&k| g.hat_weights(atoms.x[k] + offset))
-            .collect_into_vec(&mut self.drive_weights);
         std::mem::swap(&mut self.v_old, &mut self.v_new);
         self.v_new.copy_from_slice(&self.solver.grid.velocity);
         self.seconds.set(self.seconds.get() + t0.elapsed().as_secs_f64());
+    }
+
+    /// Shares the continuum's work among the processes of `comm` from here on
+    /// ([`Solver::share_among`]); false (each process runs all of it) with discrete dislocations,
+    /// whose fields read the whole continuum.
+    pub fn share_continuum(&mut self, comm: std::sync::Arc<dyn nanoindent_core::comm::Comm>) -> bool {
+        self.dd.is_none() && self.solver.share_among(comm)
     }
 
     /// Moves the outer-zone atoms over MD step `step` of `dt_ps` with the grid velocity at their
@@ -926,6 +953,23 @@ impl Coupling {
         let core_n = atoms.mobile_count() - self.band.len();
         (t_of(mobile_sum - band_sum, core_n), t_of(band_sum, self.band.len()))
     }
+}
+
+/// The nodes marked in `nodes` (one flag per node) and the nodes next to them on their levels.
+fn with_neighbours(grid: &nanoindent_gimp::Grid, nodes: &[bool]) -> Vec<bool> {
+    let mut out = vec![false; nodes.len()];
+    for n in (0..nodes.len()).filter(|&n| nodes[n]) {
+        let (k, i, j) = grid.locate(n);
+        let lev = &grid.levels[k];
+        for dj in -1..=1 {
+            for di in -1..=1 {
+                if let Some(local) = lev.shape.index(i as i64 + di, j as i64 + dj) {
+                    out[lev.offset + local] = true;
+                }
+            }
+        }
+    }
+    out
 }
 
 /// Adds an elastic field to the material points of `solver`: each point is moved by

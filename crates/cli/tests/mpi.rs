@@ -1,6 +1,7 @@
 //! MPI runs (`cargo test --release --features mpi`; needs `mpirun` of Open MPI): the same scenario
 //! serially, with threads and with 2 and 3 MPI processes writes the same files, and a checkpoint
-//! written by an MPI run restarts serially with the same result.
+//! written by an MPI run restarts serially with the same result; likewise without discrete
+//! dislocations, where the processes share the continuum's points and nodes too.
 #![cfg(feature = "mpi")]
 
 use std::path::{Path, PathBuf};
@@ -120,5 +121,64 @@ fn a_checkpoint_written_by_two_processes_restarts_serially_with_the_same_result(
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("resume serially"), "{}", String::from_utf8_lossy(&o.stderr));
     std::fs::remove_dir_all(&mpi).ok();
+    std::fs::remove_dir_all(&serial).ok();
+}
+
+/// The coupled default scenario without discrete dislocations, to 0.5 nm, frames and checkpoints
+/// every 2 ps.
+const SHARED_CONTINUUM: [&str; 10] = [
+    "--set",
+    "dislocations.enabled=false",
+    "--set",
+    "indenter.stages=[{velocity_m_per_s=72.0, to_depth_nm=0.5}]",
+    "--set",
+    "output.dump_every_ps=2",
+    "--set",
+    "output.checkpoint_every_ps=2",
+    "--set",
+    "output.snapshots=false",
+];
+
+#[test]
+fn processes_sharing_the_continuum_write_the_files_of_one_and_their_checkpoint_restarts_serially() {
+    let run = |out: &Path, ranks: usize| {
+        let mut args = vec!["run", "--out", out.to_str().unwrap()];
+        args.extend(SHARED_CONTINUUM);
+        nanoindent(ranks, &args, None);
+        let s: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(s["continuum_shared"], ranks > 1, "{ranks} processes: whether the continuum was shared");
+    };
+    let serial = tmp("shared-serial");
+    run(&serial, 0);
+    let mut files = vec!["load_depth.csv".to_string(), "thermo.csv".to_string(), "atoms.lammpstrj".to_string()];
+    files.extend(
+        std::fs::read_dir(&serial)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+            .filter(|n| n.starts_with("points_")),
+    );
+    assert!(files.len() > 5, "point frames: {files:?}");
+    let same = |dir: &Path, what: &str| {
+        for f in &files {
+            assert!(
+                std::fs::read(dir.join(f)).unwrap() == std::fs::read(serial.join(f)).unwrap(),
+                "{what}: {f} differs"
+            );
+        }
+    };
+    for ranks in [2, 3] {
+        let out = tmp(&format!("shared{ranks}"));
+        run(&out, ranks);
+        same(&out, &format!("{ranks} processes"));
+        if ranks == 2 {
+            // its last checkpoint, resumed by one process, writes the same files again
+            nanoindent(0, &["run", "--resume", out.to_str().unwrap()], None);
+            let s: serde_json::Value =
+                serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+            assert!(s["resumed_at_step"].as_u64().unwrap() > 0);
+            same(&out, "2 processes resumed serially");
+        }
+        std::fs::remove_dir_all(&out).ok();
+    }
     std::fs::remove_dir_all(&serial).ok();
 }

@@ -8,10 +8,12 @@ pub mod composite;
 pub mod grid;
 pub mod material;
 pub mod points;
+pub mod share;
 pub mod solver;
 pub mod weights;
 
 pub use grid::{Grid, GridShape, Level, NodeKind};
 pub use material::{Hyperelastic, LinearElastic};
 pub use points::Points;
+pub use share::ContinuumShare;
 pub use solver::{RigidIndenter, Scheme, Solver};

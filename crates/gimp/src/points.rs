@@ -175,10 +175,45 @@ impl Points {
 
     /// Kinetic energy, eV.
     pub fn kinetic_energy(&self) -> f64 {
-        0.5 * self.v.iter().zip(&self.mass).map(|(v, m)| m * v.length_squared()).sum::<f64>()
-            * nanoindent_core::units::MVV_TO_EV
+        Self::kinetic_energy_of(&self.v, &self.mass)
+    }
+
+    /// Kinetic energy of velocities `v` and masses `mass`, eV, summed as
+    /// [`Points::kinetic_energy`] sums.
+    pub fn kinetic_energy_of(v: &[Vec2], mass: &[f64]) -> f64 {
+        0.5 * v.iter().zip(mass).map(|(v, m)| m * v.length_squared()).sum::<f64>() * nanoindent_core::units::MVV_TO_EV
+    }
+
+    /// Appends every field of point `p` to `out` ([`PACKED_LEN`] numbers, exact: the small
+    /// integers too), to hand the point to another process.
+    pub fn pack(&self, p: usize, out: &mut Vec<f64>) {
+        let (s, vs, e, f) = (self.stress[p], self.viscous_stress[p], self.strain[p], self.def_grad[p]);
+        out.extend([self.x[p].x, self.x[p].y, self.v[p].x, self.v[p].y]);
+        out.extend([self.path_velocity[p].x, self.path_velocity[p].y, self.mass[p], self.area0[p], self.area[p]]);
+        out.extend([s.xx, s.yy, s.xy, vs.xx, vs.yy, vs.xy, e.xx, e.yy, e.xy]);
+        out.extend(f.to_cols_array());
+        out.extend([self.half_width[p], self.external_force[p].x, self.external_force[p].y]);
+        out.extend([self.level[p] as f64, self.surface[p] as f64]);
+    }
+
+    /// Sets every field of point `p` from the [`PACKED_LEN`] numbers of [`Points::pack`].
+    pub fn unpack(&mut self, p: usize, d: &[f64]) {
+        assert_eq!(d.len(), PACKED_LEN, "a packed point has {PACKED_LEN} numbers");
+        let sym = |k: usize| Sym2 { xx: d[k], yy: d[k + 1], xy: d[k + 2] };
+        self.x[p] = Vec2::new(d[0], d[1]);
+        self.v[p] = Vec2::new(d[2], d[3]);
+        self.path_velocity[p] = Vec2::new(d[4], d[5]);
+        (self.mass[p], self.area0[p], self.area[p]) = (d[6], d[7], d[8]);
+        (self.stress[p], self.viscous_stress[p], self.strain[p]) = (sym(9), sym(12), sym(15));
+        self.def_grad[p] = Mat2::from_cols_array(&[d[18], d[19], d[20], d[21]]);
+        self.half_width[p] = d[22];
+        self.external_force[p] = Vec2::new(d[23], d[24]);
+        (self.level[p], self.surface[p]) = (d[25] as u8, d[26] as u8);
     }
 }
+
+/// Numbers per point in [`Points::pack`].
+pub const PACKED_LEN: usize = 27;
 
 #[cfg(test)]
 mod tests {
@@ -209,5 +244,39 @@ mod tests {
         assert_eq!(p.x[0], Vec2::new(0.5, 1.5));
         assert_eq!(p.x[4], Vec2::new(1.5, 2.5));
         assert_eq!((p.x[1], p.level[1]), (Vec2::new(5.0, 2.0), 0));
+    }
+
+    /// Points whose every field of point k differs from those of the points made with another
+    /// `seed`.
+    fn distinct(seed: f64) -> Points {
+        let mut p = Points::default();
+        for k in 0..3 {
+            let a = seed + k as f64;
+            p.push(Vec2::new(a, 2.0 * a), 3.0 * a, 4.0 * a, 0.1 * a);
+            p.v[k] = Vec2::new(-a, 0.5 * a);
+            p.path_velocity[k] = Vec2::new(0.25 * a, -3.0 * a);
+            p.area[k] = 5.0 * a;
+            p.stress[k] = Sym2 { xx: a, yy: -a, xy: 0.3 * a };
+            p.viscous_stress[k] = Sym2 { xx: 0.7 * a, yy: -0.2 * a, xy: 0.9 * a };
+            p.strain[k] = Sym2 { xx: 0.01 * a, yy: -0.02 * a, xy: 0.03 * a };
+            p.def_grad[k] = Mat2::from_cols_array(&[1.0 + a, 0.1 * a, -0.2 * a, 1.0 - 0.01 * a]);
+            p.external_force[k] = Vec2::new(7.0 * a, -a);
+            p.level[k] = seed as u8 + k as u8;
+            p.surface[k] = SURFACE_TOP | ((seed as u8 + k as u8) % 4);
+        }
+        p
+    }
+
+    #[test]
+    fn a_packed_point_carries_every_field() {
+        let (from, mut to) = (distinct(1.0), distinct(2.0));
+        let mut buffer = Vec::new();
+        for k in 0..from.len() {
+            buffer.clear();
+            from.pack(k, &mut buffer);
+            assert_eq!(buffer.len(), PACKED_LEN);
+            to.unpack(k, &buffer);
+        }
+        assert_eq!(format!("{from:?}"), format!("{to:?}"));
     }
 }

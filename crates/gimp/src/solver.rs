@@ -22,8 +22,10 @@ const POINT_CHUNK: usize = 512;
 use crate::composite::{Weight, composite_weights, remapped_tensor_weights, within_one_level};
 use crate::grid::{Grid, Level, NODE_CHUNK, NodeKind};
 use crate::material::{Hyperelastic, LinearElastic};
-use crate::points::Points;
-use crate::weights::stencil;
+use crate::points::{PACKED_LEN, Points};
+use crate::share::{ContinuumShare, EVERYWHERE};
+use crate::weights::{first_node, stencil};
+use nanoindent_core::comm::Comm;
 use nanoindent_core::parallel::SharedMut;
 use nanoindent_core::units::{FORCE_OVER_MASS_TO_A_PER_PS2, MVV_TO_EV};
 use nanoindent_core::{Mat2, Shape, Sym2, Vec2};
@@ -83,6 +85,19 @@ struct Stripes {
     colours: [Vec<u32>; 2],
     /// Fill positions while bucketing (scratch).
     fill: Vec<usize>,
+}
+
+impl Stripes {
+    /// The bucket of a regular point of level `k` whose stencil's first node row is `row`.
+    /// (`table`: the `levels` of the stripes.)
+    #[inline]
+    fn bucket(table: &[(usize, usize, bool)], levels: &[Level], k: usize, row: i64) -> usize {
+        let (first, n, _) = table[k];
+        let shape = levels[k].shape;
+        let ny = shape.ny as i64;
+        let row = if shape.periodic[1] { row.rem_euclid(ny) } else { row.clamp(0, ny - 1) };
+        first + ((row / STRIPE_ROWS) as usize).min(n - 1)
+    }
 }
 
 /// A GIMP model: grid, points, material and scheme.
@@ -158,6 +173,10 @@ pub struct Solver {
     /// grid alone).
     #[serde(skip)]
     regular_from: Vec<Vec<bool>>,
+    /// This process's share of the work when several processes run the model
+    /// ([`Solver::share_among`]); none: all of it.
+    #[serde(skip)]
+    pub share: Option<ContinuumShare>,
 }
 
 /// A rigid indenter for the continuum: shape, tip position at the end of the coming step, and
@@ -199,6 +218,7 @@ impl Solver {
             path_smoothing_ps: 0.0,
             x_start: Vec::new(),
             regular_from: Vec::new(),
+            share: None,
         }
     }
 
@@ -230,6 +250,14 @@ impl Solver {
             } else {
                 p += 1;
             }
+        }
+        if let Some(share) = self.share.as_mut() {
+            // (a point splits on every process: it and its children are current everywhere)
+            let n = self.points.len();
+            share.current.resize(n, true);
+            share.active.resize(n, true);
+            share.place.resize(n, EVERYWHERE);
+            share.next_place.resize(n, EVERYWHERE);
         }
         splits
     }
@@ -287,13 +315,20 @@ impl Solver {
         let multilevel = grid.levels.len() > 1;
         let table = &self.regular_from;
         let p = &self.points;
+        // (with a share, only the points whose state this process holds)
+        let current = self.share.as_ref().map(|s| &s.current[..]);
+        let is_current = |k: usize| current.is_none_or(|c| c[k]);
         self.stencils.resize(p.len(), Stencil::default());
         self.stencils
             .par_iter_mut()
             .with_min_len(POINT_CHUNK)
             .zip(p.x.par_iter())
             .zip(p.half_width.par_iter())
-            .for_each(|((s, x), &lp)| {
+            .enumerate()
+            .for_each(|(i, ((s, x), &lp))| {
+                if !is_current(i) {
+                    return;
+                }
                 let k = if multilevel { grid.level_at(*x) } else { 0 };
                 let g = &grid.levels[k].shape;
                 let (fx, wx) = stencil(x.x, g.origin.x, g.h, lp);
@@ -309,7 +344,10 @@ impl Solver {
         irr.offsets.push(0);
         if multilevel {
             irr.points.clear();
-            irr.points.extend((0..p.len() as u32).filter(|&k| self.stencils[k as usize].irregular != REGULAR));
+            irr.points.extend(
+                (0..p.len() as u32)
+                    .filter(|&k| is_current(k as usize) && self.stencils[k as usize].irregular != REGULAR),
+            );
             let stencils = &self.stencils;
             let chunks: Vec<(Vec<usize>, Vec<Weight>)> = irr
                 .points
@@ -374,18 +412,17 @@ impl Solver {
             }
         }
         let buckets = st.levels.last().map_or(0, |&(f, n, _)| f + n);
-        let bucket_of = |s: &Stencil| -> usize {
-            let (first, n, _) = st.levels[s.level as usize];
-            let shape = levels[s.level as usize].shape;
-            let ny = shape.ny as i64;
-            let row = if shape.periodic[1] { s.first[1].rem_euclid(ny) } else { s.first[1].clamp(0, ny - 1) };
-            first + ((row / STRIPE_ROWS) as usize).min(n - 1)
-        };
+        let bucket_of = |s: &Stencil| Stripes::bucket(&st.levels, levels, s.level as usize, s.first[1]);
+        // (with a share, only the points whose state this process holds)
+        let current = self.share.as_ref().map(|s| &s.current[..]);
+        let counted = |p: usize, s: &Stencil| s.irregular == REGULAR && current.is_none_or(|c| c[p]);
         let mut offsets = std::mem::take(&mut st.offsets);
         offsets.clear();
         offsets.resize(buckets + 1, 0);
-        for s in self.stencils.iter().filter(|s| s.irregular == REGULAR) {
-            offsets[bucket_of(s) + 1] += 1;
+        for (p, s) in self.stencils.iter().enumerate() {
+            if counted(p, s) {
+                offsets[bucket_of(s) + 1] += 1;
+            }
         }
         for k in 0..buckets {
             offsets[k + 1] += offsets[k];
@@ -393,13 +430,27 @@ impl Solver {
         st.fill.clone_from(&offsets);
         st.points.resize(offsets[buckets], 0);
         for (p, s) in self.stencils.iter().enumerate() {
-            if s.irregular == REGULAR {
+            if counted(p, s) {
                 let k = bucket_of(s);
                 st.points[st.fill[k]] = p as u32;
                 st.fill[k] += 1;
             }
         }
         st.offsets = offsets;
+        if let Some(share) = self.share.as_mut() {
+            // each point's place in this step, and whether this process computes it
+            for (p, s) in self.stencils.iter().enumerate() {
+                if !share.current[p] {
+                    share.active[p] = false;
+                    continue;
+                }
+                let place = if s.irregular == REGULAR { share.place_of_bucket(bucket_of(s)) } else { EVERYWHERE };
+                share.place[p] = place;
+                share.active[p] = share.computes(place, share.rank);
+            }
+            let irr = &self.irregular;
+            share.prepare_lists(irr.entries.iter().map(|e| e.0));
+        }
     }
 
     /// Calls `work(p)` for every point: the stripes of one colour of every level in parallel,
@@ -407,9 +458,13 @@ impl Solver {
     /// interfaces one by one. Within `work`, a point may write to the nodes of its stencil (a
     /// regular point's nodes are those of its own level, so levels never share a node, and each
     /// node receives its contributions in the same order whatever the thread count).
-    fn for_points_striped(stripes: &Stripes, irr: &Irregular, work: impl Fn(usize) + Sync) {
+    /// With a share, only the buckets this process computes (`computes`; empty: all).
+    fn for_points_striped(stripes: &Stripes, irr: &Irregular, computes: &[bool], work: impl Fn(usize) + Sync) {
         use rayon::prelude::*;
-        let bucket = |b: usize| &stripes.points[stripes.offsets[b]..stripes.offsets[b + 1]];
+        let bucket = |b: usize| {
+            let all = computes.is_empty() || computes[b];
+            &stripes.points[stripes.offsets[b]..if all { stripes.offsets[b + 1] } else { stripes.offsets[b] }]
+        };
         for &(first, n, serial) in &stripes.levels {
             if serial {
                 (first..first + n).flat_map(bucket).for_each(|&p| work(p as usize));
@@ -597,7 +652,8 @@ impl Solver {
             SharedMut::new(&mut grid.stress_mass),
             &self.stencils,
         );
-        Self::for_points_striped(&self.stripes, irr, |p| {
+        let computes = self.share.as_ref().map_or(&[][..], |s| &s.computes_bucket[..]);
+        Self::for_points_striped(&self.stripes, irr, computes, |p| {
             let (m, v) = (pts.mass[p], pts.v[p]);
             if track {
                 let ms = pts.stress[p] * m;
@@ -625,7 +681,22 @@ impl Solver {
             }
         });
         // (a maximum is exact in any order)
-        let heaviest = grid.mass.par_iter().with_min_len(NODE_CHUNK).copied().reduce(|| 0.0, f64::max);
+        let heaviest = match self.share.as_mut() {
+            None => grid.mass.par_iter().with_min_len(NODE_CHUNK).copied().reduce(|| 0.0, f64::max),
+            Some(share) => {
+                // the nodes others read, from their owners, with each process's heaviest exact node
+                let g = &*grid;
+                share.gather_nodes(5, &[share.exact_max(&g.mass)], |n, out| {
+                    out.extend([g.mass[n], g.momentum[n].x, g.momentum[n].y, g.force[n].x, g.force[n].y]);
+                });
+                let maxima = share.scatter_nodes(5, 1, |n, d| {
+                    grid.mass[n] = d[0];
+                    grid.momentum[n] = Vec2::new(d[1], d[2]);
+                    grid.force[n] = Vec2::new(d[3], d[4]);
+                });
+                maxima.into_iter().fold(0.0, f64::max)
+            }
+        };
         self.mass_cutoff = heaviest * self.small_mass_fraction;
         self.nodal_velocities();
     }
@@ -656,7 +727,8 @@ impl Solver {
         let (grid, pts, irr) = (&mut self.grid, &self.points, &self.irregular);
         let levels = &grid.levels;
         let (force, stencils) = (SharedMut::new(&mut grid.force), &self.stencils);
-        Self::for_points_striped(&self.stripes, irr, |p| {
+        assert!(self.share.is_none(), "a shared continuum runs the MUSL scheme alone");
+        Self::for_points_striped(&self.stripes, irr, &[], |p| {
             let (a, sig, ext) = (pts.area[p], pts.stress[p], pts.external_force[p]);
             Self::for_nodes(levels, irr, &stencils[p], |n, w, grad| {
                 // SAFETY: stripes of one colour touch disjoint node rows (see STRIPE_ROWS).
@@ -694,6 +766,8 @@ impl Solver {
         // viscous stress per unit strain rate, eV/Å² · ps
         let eta2 = 2.0 * mat.density * self.viscosity_a2_per_ps * nanoindent_core::units::MVV_TO_EV;
         let thermal = self.thermal_stress;
+        // (with a share, only the points this process computes)
+        let active = self.share.as_ref().map(|s| &s.active[..]);
         let pts = &mut self.points;
         let (x_now, x_start, half_width) = (&pts.x, &self.x_start, &pts.half_width);
         let centred = centred && x_start.len() == x_now.len();
@@ -707,6 +781,9 @@ impl Solver {
             .zip(pts.area0.par_iter())
             .zip(self.stencils.par_iter().enumerate())
             .for_each(|((((((sig, visc), eps), f), area), &a0), (p, s))| {
+                if active.is_some_and(|a| !a[p]) {
+                    return;
+                }
                 let gradient = |st: &Stencil| {
                     let mut l = Mat2::ZERO;
                     Self::for_nodes(levels, irr, st, |n, _, grad| {
@@ -756,6 +833,11 @@ impl Solver {
 
     /// One step of `dt` ps.
     pub fn step(&mut self, dt: f64) {
+        assert!(
+            self.share.is_none()
+                || (self.scheme == Scheme::Musl && self.indenter.is_none() && !self.track_nodal_stress),
+            "a shared continuum runs the MUSL scheme, without an indenter on the grid or nodal stresses"
+        );
         self.refine_points();
         self.compute_stencils();
         if self.scheme == Scheme::Usf {
@@ -805,7 +887,8 @@ impl Solver {
                 SharedMut::new(&mut pts.path_velocity),
                 &self.stencils,
             );
-            Self::for_points_striped(&self.stripes, irr, |p| {
+            let computes = self.share.as_ref().map_or(&[][..], |s| &s.computes_bucket[..]);
+            Self::for_points_striped(&self.stripes, irr, computes, |p| {
                 let s = &stencils[p];
                 let (dv, vg, prescribed) = Self::grid_to_point(levels, irr, s, vn, v_old, pic);
                 // SAFETY: each point is visited once; stripes of one colour touch disjoint node
@@ -842,11 +925,157 @@ impl Solver {
                 self.update_stress(dt, true);
             }
             Scheme::Musl => {
+                let counts = self.share.is_some().then(|| self.exchange_momenta());
                 self.nodal_velocities();
                 self.update_stress(dt, true);
+                if let Some(counts) = counts {
+                    self.hand_over_points(&counts);
+                }
             }
         }
         self.v_new = v_new;
+    }
+
+    /// With a share, after the points have moved: their places in the next step, the points to
+    /// hand over, and the re-mapped momenta of the nodes others read from their owners; returns
+    /// every rank's number of points to hand over.
+    fn exchange_momenta(&mut self) -> Vec<usize> {
+        let mut share = self.share.take().expect("a share");
+        let pts = &self.points;
+        share.handing.clear();
+        for p in 0..pts.len() {
+            if share.active[p] {
+                let next = self.place_at(&share, pts.x[p], pts.level[p]);
+                share.next_place[p] = next;
+                if share.hands_over(share.place[p], next) {
+                    share.handing.push(p as u32);
+                }
+            }
+        }
+        let g = &mut self.grid;
+        share.gather_nodes(2, &[share.handing.len() as f64], |n, out| out.extend([g.momentum[n].x, g.momentum[n].y]));
+        let counts = share.scatter_nodes(2, 1, |n, d| g.momentum[n] = Vec2::new(d[0], d[1]));
+        self.share = Some(share);
+        counts.into_iter().map(|c| c as usize).collect()
+    }
+
+    /// With a share, after the step: hands the points that move to where another process
+    /// computes them to it (`counts[r]` from rank r); a process keeps the state of the points it
+    /// computes in the next step.
+    fn hand_over_points(&mut self, counts: &[usize]) {
+        let mut share = self.share.take().expect("a share");
+        let rank = share.rank;
+        for p in 0..self.points.len() {
+            share.current[p] = share.active[p] && share.computes(share.next_place[p], rank);
+        }
+        if counts.iter().any(|&c| c > 0) {
+            let handing = std::mem::take(&mut share.handing);
+            let pts = &self.points;
+            share.gather_points(&handing, counts, PACKED_LEN, |p, out| pts.pack(p, out));
+            share.handing = handing;
+            self.take_points(&mut share);
+        }
+        self.share = Some(share);
+    }
+
+    /// Takes the points another process handed over in `share` that this process computes in
+    /// the next step.
+    fn take_points(&mut self, share: &mut ContinuumShare) {
+        let mut taken = Vec::new();
+        for (p, d) in share.scattered_points(PACKED_LEN) {
+            // (x and the level are numbers 0, 1 and 25 of a packed point)
+            let next = self.place_at(share, Vec2::new(d[0], d[1]), d[25] as u8);
+            if share.computes(next, share.rank) {
+                self.points.unpack(p, d);
+                taken.push((p, next));
+            }
+        }
+        for (p, next) in taken {
+            share.current[p] = true;
+            share.next_place[p] = next;
+        }
+    }
+
+    /// Where the work of a point at `x` made for level `level` runs in a step
+    /// from here: its bucket, or everywhere (at a level interface, on a level every process runs
+    /// whole, or when it is about to split). Decided as `refine_points` and `compute_stencils`
+    /// decide.
+    fn place_at(&self, share: &ContinuumShare, x: Vec2, level: u8) -> u32 {
+        let grid = &self.grid;
+        let multilevel = grid.levels.len() > 1;
+        let k = if multilevel { grid.level_at(x) } else { 0 };
+        if (level as usize) < k {
+            return EVERYWHERE;
+        }
+        let g = &grid.levels[k].shape;
+        let (fx, fy) = (first_node(x.x, g.origin.x, g.h), first_node(x.y, g.origin.y, g.h));
+        if multilevel && !Self::regular_stencil(grid, &self.regular_from, k, [fx, fy]) {
+            return EVERYWHERE;
+        }
+        share.place_of_bucket(Stripes::bucket(&self.stripes.levels, &grid.levels, k, fy))
+    }
+
+    /// Shares the work of the coming steps among the processes of `comm` ([`ContinuumShare`],
+    /// `docs/parallel.md`), with the same results as one process; returns false (and runs all
+    /// the work) when it cannot: with one process, another scheme than MUSL, a rigid indenter
+    /// on the grid, or the nodal stresses tracked.
+    pub fn share_among(&mut self, comm: std::sync::Arc<dyn Comm>) -> bool {
+        self.share = None;
+        if comm.size() < 2 || self.scheme != Scheme::Musl || self.indenter.is_some() || self.track_nodal_stress {
+            return false;
+        }
+        self.refine_points();
+        self.compute_stencils();
+        let st = &self.stripes;
+        let mut work = vec![Vec::new(); self.grid.levels.len()];
+        let mut cuttable = Vec::new();
+        for (k, &(first, n, serial)) in st.levels.iter().enumerate() {
+            work[k] = (first..first + n).map(|b| st.offsets[b + 1] - st.offsets[b]).collect();
+            cuttable.push(!serial && !self.grid.levels[k].shape.periodic[1]);
+        }
+        let levels: Vec<_> = self.grid.levels.iter().map(|l| (l.shape.nx, l.shape.ny, l.offset)).collect();
+        self.share = Some(ContinuumShare::new(comm, &levels, &cuttable, &work, self.points.len()));
+        true
+    }
+
+    /// The points' kinetic energy, eV ([`Points::kinetic_energy`]); with a share, of the
+    /// velocities from the processes that hold them (every process of the share must call it at
+    /// the same step).
+    pub fn points_kinetic_energy(&mut self) -> f64 {
+        let Some(mut share) = self.share.take() else { return self.points.kinetic_energy() };
+        let send = share.owned_points();
+        let counts = share.point_counts(send.len());
+        let mut v = self.points.v.clone();
+        let pts = &self.points;
+        share.gather_points(&send, &counts, 2, |p, out| out.extend([pts.v[p].x, pts.v[p].y]));
+        for (p, d) in share.scattered_points(2) {
+            v[p] = Vec2::new(d[0], d[1]);
+        }
+        self.share = Some(share);
+        Points::kinetic_energy_of(&v, &self.points.mass)
+    }
+
+    /// With a share: hands every point's state from the process that holds it to all, so that
+    /// every process holds every point (for output and checkpoints; the steps after it share
+    /// the work again). Every process of the share must call it at the same step.
+    pub fn synchronize_points(&mut self) {
+        let Some(mut share) = self.share.take() else { return };
+        let send = share.owned_points();
+        let counts = share.point_counts(send.len());
+        if counts.iter().any(|&c| c > 0) {
+            let pts = &self.points;
+            share.gather_points(&send, &counts, PACKED_LEN, |p, out| pts.pack(p, out));
+            let mut places = Vec::new();
+            for (p, d) in share.scattered_points(PACKED_LEN) {
+                self.points.unpack(p, d);
+                places.push((p, self.place_at(&share, self.points.x[p], d[25] as u8)));
+            }
+            for (p, next) in places {
+                share.next_place[p] = next;
+            }
+        }
+        share.current.iter_mut().for_each(|c| *c = true);
+        self.share = Some(share);
     }
 
     /// The share of its old path velocity a point keeps in a step of `dt` ps with the smoothing

@@ -19,15 +19,22 @@ pub fn ugimp(xi: f64, h: f64, lp: f64) -> (f64, f64) {
     }
 }
 
-/// The (up to) three nodes a particle at `x` touches along one axis on a grid with origin `x0`
-/// and spacing `h`: the first node index and the three (weight, derivative) pairs.
+/// The first of the three nodes of [`stencil`] for a particle at `x` on a grid with origin `x0`
+/// and spacing `h`.
 #[inline(always)]
-pub fn stencil(x: f64, x0: f64, h: f64, lp: f64) -> (i64, [(f64, f64); 3]) {
+pub fn first_node(x: f64, x0: f64, h: f64) -> i64 {
     let s = (x - x0) / h;
     let cell = nanoindent_core::floor::floor(s);
     // particles in the left half of a cell reach one node to the left, in the right half one to
     // the right (l_p ≤ h/2)
-    let first = if s - cell < 0.5 { cell as i64 - 1 } else { cell as i64 };
+    if s - cell < 0.5 { cell as i64 - 1 } else { cell as i64 }
+}
+
+/// The (up to) three nodes a particle at `x` touches along one axis on a grid with origin `x0`
+/// and spacing `h`: the first node index and the three (weight, derivative) pairs.
+#[inline(always)]
+pub fn stencil(x: f64, x0: f64, h: f64, lp: f64) -> (i64, [(f64, f64); 3]) {
+    let first = first_node(x, x0, h);
     let mut w = [(0.0, 0.0); 3];
     for (k, slot) in w.iter_mut().enumerate() {
         let xi = x - (x0 + (first + k as i64) as f64 * h);

@@ -567,6 +567,14 @@ pub fn run(a: RunArgs) -> Result<()> {
     let partial = comm.size() > 1 && crate::indent::may_step_partially(&model);
     model.sys.partial = partial;
     force_contact.log_loads = partial;
+    // and the processes share the continuum's points and nodes, each point's state held where
+    // it is computed until an output gathers them
+    let shared_continuum = comm.size() > 1 && model.coupling.as_mut().is_some_and(|c| c.share_continuum(comm.clone()));
+    let gather_points = |model: &mut MdModel| {
+        if shared_continuum && let Some(c) = model.coupling.as_mut() {
+            c.solver.synchronize_points();
+        }
+    };
     while model.sys.step < total_steps {
         // (all processes stop at the same step)
         let stop = comm.any(crate::checkpointing::stop_requested());
@@ -578,6 +586,7 @@ pub fn run(a: RunArgs) -> Result<()> {
                 }
                 model.sys.synchronize_all(&mut [force_contact.forces_mut()]);
             }
+            gather_points(&mut model);
             if stop {
                 log.line(&format!("t = {:.3} ps: interrupted; checkpoint written at step {s}", s as f64 * dt))?;
             }
@@ -614,6 +623,9 @@ pub fn run(a: RunArgs) -> Result<()> {
             if output_now || detect_now || dump_now {
                 model.sys.synchronize();
             }
+        }
+        if dump_now {
+            gather_points(&mut model);
         }
         if let Some(c) = model.coupling.as_mut()
             && detect_now
@@ -660,6 +672,7 @@ pub fn run(a: RunArgs) -> Result<()> {
             log.line(&format!("t = {time:.3} ps: stage {stage} begins at depth {depth:.4} Å"))?;
         }
         if output_now {
+            let points_ke = model.coupling.as_mut().map(|c| c.solver.points_kinetic_energy());
             let load_nn = load.y * EV_PER_A_TO_NN;
             let per_length = load.y * EV_PER_A2_TO_N_PER_M / model.thickness_a;
             let mean_nn = mean.take() * EV_PER_A_TO_NN;
@@ -673,7 +686,7 @@ pub fn run(a: RunArgs) -> Result<()> {
                 thermo_row.extend([
                     core,
                     band,
-                    c.solver.points.kinetic_energy(),
+                    points_ke.unwrap_or_default(),
                     c.detected as f64,
                     c.dislocations_in_md() as f64,
                 ]);
@@ -715,6 +728,10 @@ pub fn run(a: RunArgs) -> Result<()> {
     model.sys.synchronize_all(&mut [force_contact.forces_mut()]);
     model.sys.partial = false;
     force_contact.log_loads = false;
+    gather_points(&mut model);
+    if let Some(c) = model.coupling.as_mut() {
+        c.solver.share = None;
+    }
     let loop_s = t_loop.elapsed().as_secs_f64();
     let (max_load, depth_at_max, drop_index) = curve_summary(&curve);
     let drop = drop_index.map(|k| serde_json::json!({"depth_A": curve[k].0, "load_nN": curve[k].1}));
@@ -738,6 +755,7 @@ pub fn run(a: RunArgs) -> Result<()> {
         "wall_time_s": wall.elapsed().as_secs_f64(),
         "threads": rayon::current_num_threads(),
         "processes": comm.size(),
+        "continuum_shared": shared_continuum,
         "relax_iterations": rep.iterations,
     });
     nanoindent_io::write_atomic(&dir.join("summary.json"), serde_json::to_string_pretty(&summary)?.as_bytes())?;

@@ -1,0 +1,155 @@
+//! A GIMP model shared among processes (played by threads) gives the bits of one process: points
+//! moving across the stripes the processes own, into finer levels (where they split) and across
+//! level interfaces, with prescribed nodes whose points take the grid velocity.
+
+use nanoindent_core::Vec2;
+use nanoindent_core::comm::{Comm, ThreadGroup};
+use nanoindent_gimp::{Grid, GridShape, LinearElastic, Points, Solver};
+use std::sync::Arc;
+
+/// The 2D lattice of the built-in ZJW04 Cu: C11, C12, C66 (eV/Å²) and density m/A (amu/Å²).
+fn copper() -> LinearElastic {
+    let area = 0.5 * 3f64.sqrt() * 2.44793f64.powi(2);
+    LinearElastic { c11: 5.17680, c12: 2.78109, c66: 1.19786, density: 63.546 / area }
+}
+
+/// A block 0–48 × 0–40 Å on a free three-level grid (cells of 4, 2 and 1 Å) whose interfaces cross
+/// it, moving in a swirl of up to about 12 Å/ps, with a patch of prescribed nodes in the finest
+/// level.
+fn swirling_block() -> Solver {
+    let base = GridShape { origin: Vec2::new(-8.0, -8.0), h: 4.0, nx: 17, ny: 16, periodic: [false, false] };
+    let regions = [(Vec2::new(8.0, 8.0), Vec2::new(36.0, 48.0)), (Vec2::new(14.0, 16.0), Vec2::new(28.0, 44.0))];
+    let mut grid = Grid::refined(base, &regions).unwrap();
+    let patch = |x: Vec2| (18.0..=21.0).contains(&x.x) && (22.0..=25.0).contains(&x.y);
+    grid.fix_where(|x| patch(x) && x.x.fract() == 0.0 && x.y.fract() == 0.0);
+    let pic: Vec<bool> = (0..grid.node_count()).map(|n| grid.fixed[n]).collect();
+    for n in 0..grid.node_count() {
+        if grid.fixed[n] {
+            grid.fixed_velocity[n] = Vec2::new(1.5, -2.5);
+        }
+    }
+    let points = Points::fill_rectangle(Vec2::ZERO, Vec2::new(48.0, 40.0), 4.0, 2, copper().density);
+    let mut s = Solver::new(grid, points, copper());
+    s.pic_nodes = pic;
+    s.refine_points();
+    for (k, v) in s.points.v.iter_mut().enumerate() {
+        let x = s.points.x[k];
+        *v = Vec2::new(8.0 * (x.y / 9.0).sin(), -6.0 + 6.0 * (x.x / 11.0).cos()) + Vec2::new((k as f64).sin(), 0.0);
+    }
+    s
+}
+
+/// Every point's numbers, the grid velocities at `read` after each step, and the share of the
+/// points this process computed in the first step.
+type Outcome = (Vec<Vec<f64>>, Vec<Vec<Vec2>>, f64);
+
+/// Nodes a reader outside the solver names: every 7th node.
+fn read_nodes(s: &Solver) -> Vec<u32> {
+    (0..s.grid.node_count() as u32).step_by(7).collect()
+}
+
+/// `nodes` as one flag per node of `s`.
+fn flags(s: &Solver, nodes: &[u32]) -> Vec<bool> {
+    let mut f = vec![false; s.grid.node_count()];
+    for &n in nodes {
+        f[n as usize] = true;
+    }
+    f
+}
+
+fn run(comm: Option<Arc<dyn Comm>>, steps: usize) -> Outcome {
+    let mut s = swirling_block();
+    if let Some(c) = comm {
+        assert!(s.share_among(c), "the block can be shared");
+    }
+    let read = read_nodes(&s);
+    let read_flags = flags(&s, &read);
+    if let Some(share) = s.share.as_mut() {
+        share.read_nodes = read_flags;
+    }
+    let dt = 0.4 * s.stable_dt();
+    let mut velocities = Vec::new();
+    let mut computed = 1.0;
+    for k in 0..steps {
+        s.step(dt);
+        if k == 0
+            && let Some(share) = &s.share
+        {
+            computed = share.computed_points() as f64 / s.points.len() as f64;
+        }
+        velocities.push(read.iter().map(|&n| s.grid.velocity[n as usize]).collect());
+        if k % 17 == 5 {
+            // (an output in the middle: the steps after it share the work again)
+            s.synchronize_points();
+        }
+    }
+    s.synchronize_points();
+    let points = (0..s.points.len())
+        .map(|p| {
+            let mut out = Vec::new();
+            s.points.pack(p, &mut out);
+            out
+        })
+        .collect();
+    (points, velocities, computed)
+}
+
+fn on_processes(size: usize, steps: usize) -> Vec<Outcome> {
+    std::thread::scope(|sc| {
+        let handles: Vec<_> = ThreadGroup::new(size)
+            .into_iter()
+            .map(|c| sc.spawn(move || run(Some(Arc::new(c) as Arc<dyn Comm>), steps)))
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    })
+}
+
+#[test]
+fn two_and_three_processes_give_the_bits_of_one() {
+    let steps = 250;
+    let serial = run(None, steps);
+    let start = swirling_block();
+    assert!(serial.0.len() > start.points.len(), "points must split on the way");
+    let moved = serial.0.iter().zip(&start.points.x).map(|(p, x)| (Vec2::new(p[0], p[1]) - *x).length());
+    let most = moved.fold(0.0, f64::max);
+    assert!(most > 5.0, "points must cross stripes of four rows: {most} Å");
+    for size in [2, 3] {
+        for (rank, r) in on_processes(size, steps).iter().enumerate() {
+            assert!(r.2 < 0.85, "{size} processes, rank {rank} computed {:.0} % of the points", 100.0 * r.2);
+            assert_eq!(r.0.len(), serial.0.len(), "{size} processes, rank {rank}: number of points");
+            for (p, (a, b)) in r.0.iter().zip(&serial.0).enumerate() {
+                assert!(a == b, "{size} processes, rank {rank}: point {p}\n{a:?}\n{b:?}");
+            }
+            for (k, (a, b)) in r.1.iter().zip(&serial.1).enumerate() {
+                assert!(a == b, "{size} processes, rank {rank}: grid velocities at the read nodes after step {k}");
+            }
+        }
+    }
+}
+
+#[test]
+fn node_values_go_from_their_owners_to_all() {
+    let value = |n: u32| Vec2::new(n as f64, -0.5 * n as f64);
+    let results: Vec<Vec<Vec2>> = std::thread::scope(|sc| {
+        let handles: Vec<_> = ThreadGroup::new(3)
+            .into_iter()
+            .map(|c| {
+                sc.spawn(move || {
+                    let mut s = swirling_block();
+                    let rank = c.rank() as f64;
+                    assert!(s.share_among(Arc::new(c)));
+                    // every process starts from its own numbers; the owners' reach all
+                    let mut values = vec![Vec2::splat(rank); s.grid.node_count()];
+                    let nodes: Vec<u32> = (0..s.grid.node_count() as u32).filter(|n| n % 5 == 2).collect();
+                    for &n in &nodes {
+                        values[n as usize] = value(n) * (1.0 + rank);
+                    }
+                    s.share.as_mut().unwrap().share_node_values(&nodes, &mut values);
+                    nodes.iter().map(|&n| values[n as usize]).collect()
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    assert!(results.windows(2).all(|w| w[0] == w[1]), "the processes disagree on the shared values");
+}
