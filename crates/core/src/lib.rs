@@ -12,6 +12,7 @@ pub mod geometry;
 pub mod indenter;
 pub mod lattice;
 pub mod parallel;
+pub mod partition;
 pub mod rng;
 pub mod stages;
 pub mod units;

@@ -15,13 +15,14 @@
 //! owner of its old stripe hands it over.
 
 use nanoindent_core::comm::Comm;
+use nanoindent_core::partition::balanced_cut;
 use std::sync::Arc;
 
 /// The place of a point whose work runs on every process (else a place is a bucket index).
 pub(crate) const EVERYWHERE: u32 = u32::MAX;
 
-/// Node rows per stripe (the solver's `STRIPE_ROWS`).
-const ROWS: usize = 4;
+/// Node rows per stripe.
+const ROWS: usize = crate::solver::STRIPE_ROWS as usize;
 
 /// One process's share of a GIMP model (see the module text). Made by
 /// [`crate::Solver::share_among`].
@@ -67,43 +68,20 @@ pub struct ContinuumShare {
 }
 
 /// A cut of stripes of point counts `work` among `size` ranks: rank r owns
-/// `bounds[r]..bounds[r + 1]` and computes those and the stripe before them; the cut makes the
-/// largest such share as small as a greedy cut from the first stripe can.
+/// `bounds[r]..bounds[r + 1]` and computes those and the stripe before them
+/// ([`balanced_cut`]).
 fn cut(work: &[usize], size: usize) -> Vec<usize> {
-    let n = work.len();
-    // the greedy cut for a largest share `cap`: each rank takes stripes while its share fits
-    let greedy = |cap: usize| -> Option<Vec<usize>> {
-        let mut bounds = vec![0];
-        let mut s = 0;
-        for _ in 0..size {
-            let start = s;
-            let mut share = if start > 0 && start < n { work[start - 1] } else { 0 };
-            while s < n && share + work[s] <= cap {
-                share += work[s];
-                s += 1;
-            }
-            if s == start && s < n {
-                return None;
-            }
-            bounds.push(s);
-        }
-        (s == n).then_some(bounds)
-    };
-    let (mut lo, mut hi) = (0, 2 * work.iter().sum::<usize>() + 1);
-    while lo < hi {
-        let mid = (lo + hi) / 2;
-        if greedy(mid).is_some() { hi = mid } else { lo = mid + 1 }
-    }
-    greedy(lo).expect("a cap of every point fits")
+    let work: Vec<u64> = work.iter().map(|&w| w as u64).collect();
+    balanced_cut(&work, size, |s| s.checked_sub(1))
 }
 
 impl ContinuumShare {
-    /// A share for levels of `rows[k]` node rows and `nodes[k]` nodes per row (levels in order,
-    /// `cuttable[k]` false for a level every process runs whole), with `work[k][s]` points in
-    /// stripe s of level k, for `points` points.
+    /// A share for levels of `levels[k]` = (nodes per row, rows) nodes, numbered level by level
+    /// and row by row (`cuttable[k]` false for a level every process runs whole), with
+    /// `work[k][s]` points in stripe s of level k, for `points` points.
     pub(crate) fn new(
         comm: Arc<dyn Comm>,
-        levels: &[(usize, usize, usize)],
+        levels: &[(usize, usize)],
         cuttable: &[bool],
         work: &[Vec<usize>],
         points: usize,
@@ -112,7 +90,7 @@ impl ContinuumShare {
         let mut bounds = Vec::new();
         let (mut bucket_stripe, mut computes_bucket, mut bucket_ranks) = (Vec::new(), Vec::new(), Vec::new());
         let (mut node_owner, mut halo) = (Vec::new(), Vec::new());
-        for (k, (&(nx, ny, _offset), w)) in levels.iter().zip(work).enumerate() {
+        for (k, (&(nx, ny), w)) in levels.iter().zip(work).enumerate() {
             let n = w.len();
             let b = if cuttable[k] && n >= 2 { cut(w, size) } else { Vec::new() };
             let owner = |s: usize| (0..size).find(|&r| b[r] <= s && s < b[r + 1]).unwrap();
@@ -320,7 +298,7 @@ impl ContinuumShare {
 
     /// Hands points to all, first half: this process sends the points `send` names (`pack(p,
     /// out)` appends a point's `width` numbers), rank r `counts[r]` points.
-    /// [`ContinuumShare::scatter_points`] takes them.
+    /// [`ContinuumShare::scattered_points`] takes them.
     pub(crate) fn gather_points(
         &mut self,
         send: &[u32],

@@ -70,7 +70,7 @@ struct Irregular {
 /// stripe's points write at most two rows into the next stripe: stripes two apart never share a
 /// node, and the even stripes can be mapped in parallel, then the odd ones, with the same sums
 /// (same order) for any number of threads.
-const STRIPE_ROWS: i64 = 4;
+pub(crate) const STRIPE_ROWS: i64 = 4;
 
 /// Points with tensor-product stencils bucketed by level and stripe (CSR), each bucket in
 /// increasing point index (the points at level interfaces are in `Irregular`).
@@ -1033,7 +1033,7 @@ impl Solver {
             work[k] = (first..first + n).map(|b| st.offsets[b + 1] - st.offsets[b]).collect();
             cuttable.push(!serial && !self.grid.levels[k].shape.periodic[1]);
         }
-        let levels: Vec<_> = self.grid.levels.iter().map(|l| (l.shape.nx, l.shape.ny, l.offset)).collect();
+        let levels: Vec<_> = self.grid.levels.iter().map(|l| (l.shape.nx, l.shape.ny)).collect();
         self.share = Some(ContinuumShare::new(comm, &levels, &cuttable, &work, self.points.len()));
         true
     }

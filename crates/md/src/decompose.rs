@@ -11,6 +11,7 @@
 
 use crate::neighbor::NeighborList;
 use nanoindent_core::comm::Comm;
+use nanoindent_core::partition::balanced_cut;
 use std::ops::Range;
 
 /// One process's share of the stripes of a neighbour list.
@@ -41,41 +42,6 @@ pub enum Part {
     Boundary,
 }
 
-/// The stripe bounds of `size` ranks for stripes of pair counts `work` (`before(s)`: the stripe
-/// whose pairs reach into s), such that the largest share of pairs — own stripes and the stripe
-/// before them — is as small as a greedy cut from the first stripe can make it.
-fn balanced_bounds(work: &[u64], size: usize, before: impl Fn(usize) -> Option<usize>) -> Vec<usize> {
-    let n = work.len();
-    // the greedy cut for a largest share `cap`: each rank takes stripes while its share fits
-    let cut = |cap: u64| -> Option<Vec<usize>> {
-        let mut bounds = vec![0];
-        let mut s = 0;
-        for _ in 0..size {
-            let start = s;
-            let mut share = 0;
-            while s < n {
-                let extra = if s == start { before(s).map_or(0, |b| work[b]) } else { 0 };
-                if share + extra + work[s] > cap && s > start {
-                    break;
-                }
-                share += extra + work[s];
-                s += 1;
-            }
-            bounds.push(s);
-        }
-        (s == n).then_some(bounds)
-    };
-    let total: u64 = work.iter().sum();
-    let (mut lo, mut hi) = (0, 2 * total + 1);
-    // the smallest cap whose cut leaves no stripe over (it exists: a cap of 2·total fits all in
-    // the first rank)
-    while lo < hi {
-        let mid = lo + (hi - lo) / 2;
-        if cut(mid).is_some() { hi = mid } else { lo = mid + 1 }
-    }
-    cut(lo).expect("a cap of twice the total fits")
-}
-
 impl StripeShare {
     /// The share of `rank` among `size` processes for the list `nl`.
     pub fn new(nl: &NeighborList, rank: usize, size: usize) -> Self {
@@ -90,7 +56,7 @@ impl StripeShare {
                 stripe.iter().map(|&i| nl.entry_range(i as usize).len() as u64 + 1).sum()
             })
             .collect();
-        let stripe_bounds = balanced_bounds(&work, size, |s| nl.stripe_before(s));
+        let stripe_bounds = balanced_cut(&work, size, |s| nl.stripe_before(s));
         let own = stripe_bounds[rank]..stripe_bounds[rank + 1];
         let before = if own.is_empty() { None } else { nl.stripe_before(own.start).filter(|s| !own.contains(s)) };
         let after = if own.is_empty() {
@@ -295,19 +261,5 @@ mod tests {
                 assert_eq!(atoms, n);
             }
         }
-    }
-
-    #[test]
-    fn the_cut_evens_out_the_pairs_of_uneven_stripes() {
-        // a heavy stripe at one end: a cut into equal numbers of stripes ([0, 4, 7]) would give
-        // the first rank 70 units and the second 10 + 30
-        let work = [40, 10, 10, 10, 10, 10, 10];
-        let bounds = balanced_bounds(&work, 2, |s| s.checked_sub(1));
-        assert_eq!(bounds, [0, 3, 7], "{bounds:?}: 60 and 10 + 40");
-        // the second rank computes the stripe before its own too
-        let bounds = balanced_bounds(&[10; 8], 2, |s| s.checked_sub(1));
-        assert_eq!(bounds, [0, 5, 8], "{bounds:?}");
-        // more ranks than stripes: one each, the rest empty
-        assert_eq!(balanced_bounds(&[5, 5], 4, |s| s.checked_sub(1)), [0, 1, 2, 2, 2]);
     }
 }
