@@ -163,6 +163,9 @@ pub struct Coupling {
     /// The grid functions at the outer atoms, then at the band atoms, at the start of the
     /// continuum step (they move by a small fraction of a cell within it).
     drive_weights: Vec<([(usize, f64); 8], usize)>,
+    /// Scratch of a shared continuum: the nodes the driven atoms read, one flag per node.
+    #[serde(skip)]
+    drive_nodes: Vec<bool>,
     /// Rate at which the incommunicado atoms' velocities relax towards the continuum's, 1/ps:
     /// a damping of the difference only, which the smooth motion both descriptions share does
     /// not feel.
@@ -366,6 +369,7 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
         dd_events: Vec::new(),
         tracks: Vec::new(),
         drive_weights: Vec::new(),
+        drive_nodes: Vec::new(),
         band_damping_per_ps: c.band_damping_per_ps,
         band_temperature_k: cfg.temperature.target_k.unwrap_or(cfg.temperature.initial_k),
         seed: cfg.temperature.seed,
@@ -482,7 +486,9 @@ impl Coupling {
             // after the step, and at its start (`v_new`, for the nodes the last step's share
             // did not hand to all)
             let g = &self.solver.grid;
-            let mut read = vec![false; g.node_count()];
+            let read = &mut self.drive_nodes;
+            read.clear();
+            read.resize(g.node_count(), false);
             for (w, count) in &self.drive_weights {
                 for e in &w[..*count] {
                     read[e.0] = true;
@@ -495,7 +501,7 @@ impl Coupling {
                 share.share_node_values(&missing, &mut self.v_new);
             }
             // (with the nodes next to them, which atoms moving within a cell reach)
-            share.read_nodes = with_neighbours(g, &read);
+            with_neighbours(g, read, &mut share.read_nodes);
         }
         let t_gimp = Instant::now();
         self.solver.step(self.dt_ps);
@@ -955,9 +961,11 @@ impl Coupling {
     }
 }
 
-/// The nodes marked in `nodes` (one flag per node) and the nodes next to them on their levels.
-fn with_neighbours(grid: &nanoindent_gimp::Grid, nodes: &[bool]) -> Vec<bool> {
-    let mut out = vec![false; nodes.len()];
+/// Marks in `out` the nodes marked in `nodes` (one flag per node) and the nodes next to them on
+/// their levels.
+fn with_neighbours(grid: &nanoindent_gimp::Grid, nodes: &[bool], out: &mut Vec<bool>) {
+    out.clear();
+    out.resize(nodes.len(), false);
     for n in (0..nodes.len()).filter(|&n| nodes[n]) {
         let (k, i, j) = grid.locate(n);
         let lev = &grid.levels[k];
@@ -969,7 +977,6 @@ fn with_neighbours(grid: &nanoindent_gimp::Grid, nodes: &[bool]) -> Vec<bool> {
             }
         }
     }
-    out
 }
 
 /// Adds an elastic field to the material points of `solver`: each point is moved by
