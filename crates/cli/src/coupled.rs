@@ -163,9 +163,11 @@ pub struct Coupling {
     /// The grid functions at the outer atoms, then at the band atoms, at the start of the
     /// continuum step (they move by a small fraction of a cell within it).
     drive_weights: Vec<([(usize, f64); 8], usize)>,
-    /// Scratch of a shared continuum: the nodes the driven atoms read, one flag per node.
+    /// With a shared continuum, per node: whether it and the nodes next to it are flagged in
+    /// the share's `read_nodes` (the nodes the driven atoms have read so far, and those next to
+    /// them).
     #[serde(skip)]
-    drive_nodes: Vec<bool>,
+    drive_covered: Vec<bool>,
     /// Rate at which the incommunicado atoms' velocities relax towards the continuum's, 1/ps:
     /// a damping of the difference only, which the smooth motion both descriptions share does
     /// not feel.
@@ -369,7 +371,7 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
         dd_events: Vec::new(),
         tracks: Vec::new(),
         drive_weights: Vec::new(),
-        drive_nodes: Vec::new(),
+        drive_covered: Vec::new(),
         band_damping_per_ps: c.band_damping_per_ps,
         band_temperature_k: cfg.temperature.target_k.unwrap_or(cfg.temperature.initial_k),
         seed: cfg.temperature.seed,
@@ -483,25 +485,33 @@ impl Coupling {
             .collect_into_vec(&mut self.drive_weights);
         if let Some(share) = self.solver.share.as_mut() {
             // with a shared continuum every process needs the grid velocities at those nodes
-            // after the step, and at its start (`v_new`, for the nodes the last step's share
-            // did not hand to all)
+            // after the step (so they are handed to all), and at its start (`v_new`: a node the
+            // last step did not hand to all is fetched from its owner). The flags only grow, with
+            // the neighbours of every node read, which atoms moving within a cell reach next:
+            // a few nodes are new at each step.
             let g = &self.solver.grid;
-            let read = &mut self.drive_nodes;
-            read.clear();
-            read.resize(g.node_count(), false);
+            let covered = &mut self.drive_covered;
+            if share.read_nodes.len() != g.node_count() {
+                // (a new share)
+                share.read_nodes = vec![false; g.node_count()];
+                covered.clear();
+            }
+            covered.resize(g.node_count(), false);
+            let mut missing = Vec::new();
             for (w, count) in &self.drive_weights {
-                for e in &w[..*count] {
-                    read[e.0] = true;
+                for &(n, _) in &w[..*count] {
+                    if !covered[n] {
+                        covered[n] = true;
+                        if !share.read_nodes[n] {
+                            missing.push(n as u32);
+                        }
+                        flag_with_neighbours(g, n, &mut share.read_nodes);
+                    }
                 }
             }
-            let missing: Vec<u32> = (0..read.len() as u32)
-                .filter(|&n| read[n as usize] && !share.read_nodes.get(n as usize).copied().unwrap_or(false))
-                .collect();
             if !missing.is_empty() {
                 share.share_node_values(&missing, &mut self.v_new);
             }
-            // (with the nodes next to them, which atoms moving within a cell reach)
-            with_neighbours(g, read, &mut share.read_nodes);
         }
         let t_gimp = Instant::now();
         self.solver.step(self.dt_ps);
@@ -961,19 +971,14 @@ impl Coupling {
     }
 }
 
-/// Marks in `out` the nodes marked in `nodes` (one flag per node) and the nodes next to them on
-/// their levels.
-fn with_neighbours(grid: &nanoindent_gimp::Grid, nodes: &[bool], out: &mut Vec<bool>) {
-    out.clear();
-    out.resize(nodes.len(), false);
-    for n in (0..nodes.len()).filter(|&n| nodes[n]) {
-        let (k, i, j) = grid.locate(n);
-        let lev = &grid.levels[k];
-        for dj in -1..=1 {
-            for di in -1..=1 {
-                if let Some(local) = lev.shape.index(i as i64 + di, j as i64 + dj) {
-                    out[lev.offset + local] = true;
-                }
+/// Flags node `n` and the nodes next to it on its level in `flags` (one per node).
+fn flag_with_neighbours(grid: &nanoindent_gimp::Grid, n: usize, flags: &mut [bool]) {
+    let (k, i, j) = grid.locate(n);
+    let lev = &grid.levels[k];
+    for dj in -1..=1 {
+        for di in -1..=1 {
+            if let Some(local) = lev.shape.index(i as i64 + di, j as i64 + dj) {
+                flags[lev.offset + local] = true;
             }
         }
     }

@@ -6,7 +6,7 @@
 //! and each process hands the results for its own stripes to all others. So the trait needs
 //! only a gather to all and an agreement on a flag.
 
-use std::sync::{Arc, Barrier, Mutex};
+use std::sync::{Arc, Condvar, Mutex};
 
 /// The processes of one run.
 pub trait Comm: Send + Sync + std::fmt::Debug {
@@ -42,6 +42,8 @@ impl Comm for Serial {
 }
 
 /// Processes played by threads of one program (for tests of the decomposition without MPI).
+/// A member that panics breaks the group: the others panic at their next call instead of
+/// waiting for it for ever.
 #[derive(Debug)]
 pub struct ThreadGroup {
     rank: usize,
@@ -51,9 +53,43 @@ pub struct ThreadGroup {
 #[derive(Debug)]
 struct GroupShared {
     size: usize,
-    barrier: Barrier,
+    barrier: GroupBarrier,
     parts: Mutex<Vec<Vec<f64>>>,
     flags: Mutex<Vec<bool>>,
+}
+
+/// A barrier for the members of a group that a panicking member breaks.
+#[derive(Debug, Default)]
+struct GroupBarrier {
+    /// Members arrived in this round, rounds completed, and whether a member panicked.
+    state: Mutex<(usize, u64, bool)>,
+    turn: Condvar,
+}
+
+impl GroupBarrier {
+    /// Waits until all `size` members have arrived; panics if a member panicked.
+    fn wait(&self, size: usize) {
+        const BROKEN: &str = "another member of the thread group panicked";
+        let mut st = self.state.lock().unwrap_or_else(|e| e.into_inner());
+        assert!(!st.2, "{BROKEN}");
+        let round = st.1;
+        st.0 += 1;
+        if st.0 == size {
+            (st.0, st.1) = (0, round + 1);
+            self.turn.notify_all();
+            return;
+        }
+        while st.1 == round && !st.2 {
+            st = self.turn.wait(st).unwrap_or_else(|e| e.into_inner());
+        }
+        assert!(!st.2, "{BROKEN}");
+    }
+
+    /// Marks the group broken and wakes every member waiting.
+    fn break_up(&self) {
+        self.state.lock().unwrap_or_else(|e| e.into_inner()).2 = true;
+        self.turn.notify_all();
+    }
 }
 
 impl ThreadGroup {
@@ -61,11 +97,19 @@ impl ThreadGroup {
     pub fn new(size: usize) -> Vec<ThreadGroup> {
         let shared = Arc::new(GroupShared {
             size,
-            barrier: Barrier::new(size),
+            barrier: GroupBarrier::default(),
             parts: Mutex::new(vec![Vec::new(); size]),
             flags: Mutex::new(vec![false; size]),
         });
         (0..size).map(|rank| ThreadGroup { rank, shared: shared.clone() }).collect()
+    }
+}
+
+impl Drop for ThreadGroup {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.shared.barrier.break_up();
+        }
     }
 }
 
@@ -79,7 +123,7 @@ impl Comm for ThreadGroup {
     fn all_gather(&self, local: &[f64], counts: &[usize], out: &mut [f64]) {
         assert_eq!(counts[self.rank], local.len(), "rank {}: part length", self.rank);
         self.shared.parts.lock().expect("group lock")[self.rank] = local.to_vec();
-        self.shared.barrier.wait();
+        self.shared.barrier.wait(self.shared.size);
         {
             let parts = self.shared.parts.lock().expect("group lock");
             let mut at = 0;
@@ -90,13 +134,13 @@ impl Comm for ThreadGroup {
             }
         }
         // nobody writes the next call's part before all have read this one
-        self.shared.barrier.wait();
+        self.shared.barrier.wait(self.shared.size);
     }
     fn any(&self, flag: bool) -> bool {
         self.shared.flags.lock().expect("group lock")[self.rank] = flag;
-        self.shared.barrier.wait();
+        self.shared.barrier.wait(self.shared.size);
         let any = self.shared.flags.lock().expect("group lock").iter().any(|&f| f);
-        self.shared.barrier.wait();
+        self.shared.barrier.wait(self.shared.size);
         any
     }
 }
@@ -128,6 +172,25 @@ mod tests {
             assert!(any);
             assert!(!none);
         }
+    }
+
+    #[test]
+    fn a_member_that_panics_makes_the_others_fail_instead_of_wait() {
+        let outcomes: Vec<bool> = std::thread::scope(|sc| {
+            let handles: Vec<_> = ThreadGroup::new(3)
+                .into_iter()
+                .map(|c| {
+                    sc.spawn(move || {
+                        let mut out = [0.0; 3];
+                        c.all_gather(&[1.0], &[1, 1, 1], &mut out);
+                        assert!(c.rank() != 1, "rank 1 fails after the first gather");
+                        c.all_gather(&[2.0], &[1, 1, 1], &mut out);
+                    })
+                })
+                .collect();
+            handles.into_iter().map(|h| h.join().is_ok()).collect()
+        });
+        assert_eq!(outcomes, [false, false, false]);
     }
 
     #[test]

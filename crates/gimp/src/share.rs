@@ -5,21 +5,44 @@
 //! of the next stripe. A process owns a contiguous range of the stripes of each level and
 //! computes the points of its own stripes and of the stripe before them: its own nodes then
 //! receive exactly the contributions, in exactly the order, that one process gives them, so the
-//! results are the same bits with any number of processes. The points at level interfaces (with
-//! composite weights) and the levels too short to cut run on every process.
+//! results are the same bits with any number of processes. A point at a level interface (with
+//! composite weights) runs on every process that owns a node row within its reach on the levels
+//! its weights can touch (a range of ranks), so again every node gets all its contributions in
+//! order on its owner. The levels too short to cut, and the interface points that reach them,
+//! run on every process.
 //!
 //! After each nodal phase the owners hand the nodes the others read to them: the rows the other
-//! processes' points reach into, the nodes of the points at level interfaces, and the nodes that
-//! readers outside the solver name (`read_nodes`). A point's state is current only on the
+//! processes' points reach into, every node within reach of the places where interface points
+//! can be that several processes compute (a set fixed by the grid and the cut), and the nodes
+//! that readers outside the solver name (`read_nodes`). A point's state is current only on the
 //! processes that compute it; when it moves to where a process computes it that did not, the
-//! owner of its old stripe hands it over.
+//! process that holds its state for its old place (the owner of its stripe, or the first rank
+//! of its range) hands it over.
 
+use crate::grid::GridShape;
 use nanoindent_core::comm::Comm;
-use nanoindent_core::partition::balanced_cut;
 use std::sync::Arc;
 
-/// The place of a point whose work runs on every process (else a place is a bucket index).
+/// The place of a point whose work runs on every process (else a place is a bucket index, or a
+/// range of ranks: [`ContinuumShare::rank_range`]).
 pub(crate) const EVERYWHERE: u32 = u32::MAX;
+
+/// The flag of a place that is a range of ranks; the ranks are 15 bits each below it.
+const RANK_RANGE: u32 = 1 << 31;
+
+/// Ranks a range place can name (the largest is left out: `EVERYWHERE` has all bits set).
+const RANGE_RANKS: usize = (1 << 15) - 1;
+
+/// Who computes the points of a place.
+enum Computers {
+    /// Every process.
+    All,
+    /// Ranks `lo..=hi`.
+    Range(usize, usize),
+    /// A bucket's owner and the rank that computes it as the stripe before its own (`u32::MAX`:
+    /// none).
+    Bucket(u32, u32),
+}
 
 /// Node rows per stripe.
 const ROWS: usize = crate::solver::STRIPE_ROWS as usize;
@@ -38,12 +61,16 @@ pub struct ContinuumShare {
     pub(crate) bucket_stripe: Vec<(u32, u32)>,
     /// Per bucket: whether this process computes its points.
     pub(crate) computes_bucket: Vec<bool>,
+    /// Per bucket: the place of its points ([`ContinuumShare::place_of_bucket`]) and whether
+    /// this process computes them.
+    pub(crate) bucket_place: Vec<(u32, bool)>,
     /// Per bucket: the rank that owns it, and the rank that computes it as the stripe before its
     /// own (`u32::MAX`: none); unused on levels every process runs whole.
     bucket_ranks: Vec<(u32, u32)>,
     /// Per node: the rank that owns it, or `u32::MAX` where every process computes it.
     node_owner: Vec<u32>,
-    /// Per node: whether a process other than its owner reaches it from its stripes.
+    /// Per node: whether a process other than its owner may read it (it reaches it from its
+    /// stripes, or it is within reach of where interface points can be).
     halo: Vec<bool>,
     /// Per point: whether this process holds its current state.
     pub(crate) current: Vec<bool>,
@@ -56,8 +83,6 @@ pub struct ContinuumShare {
     /// The nodes whose values a reader outside the solver needs on every process after each
     /// step (the nodes a coupled model's driven atoms read): one flag per node, or empty.
     pub read_nodes: Vec<bool>,
-    /// Scratch: per node, whether a process other than its owner reads it in this step.
-    needed: Vec<bool>,
     /// Per rank, the nodes it hands over after each nodal phase of this step, in increasing order.
     lists: Vec<Vec<u32>>,
     /// The points this process hands over after this step.
@@ -67,32 +92,81 @@ pub struct ContinuumShare {
     counts: Vec<usize>,
 }
 
-/// A cut of stripes of point counts `work` among `size` ranks: rank r owns
-/// `bounds[r]..bounds[r + 1]` and computes those and the stripe before them
-/// ([`balanced_cut`]).
-fn cut(work: &[usize], size: usize) -> Vec<usize> {
-    let work: Vec<u64> = work.iter().map(|&w| w as u64).collect();
-    balanced_cut(&work, size, |s| s.checked_sub(1))
+/// The work of a point at a level interface against one with a tensor-product stencil (its
+/// composite weights, and more nodes in each map), from the phases' times in a coupled run.
+pub(crate) const INTERFACE_POINT_WORK: f64 = 3.0;
+
+/// The heights (Å) where the shares of `size` ranks meet, rank r taking what lies between the
+/// (r−1)th and the rth: `items` (height, work) cut into runs of about equal work in order of
+/// height, each cut half-way between the items it falls between.
+fn common_cuts(mut items: Vec<(f64, f64)>, size: usize) -> Vec<f64> {
+    items.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let total: f64 = items.iter().map(|i| i.1).sum();
+    let mut cuts = Vec::with_capacity(size.saturating_sub(1));
+    let (mut done, mut i) = (0.0, 0);
+    for r in 1..size {
+        let target = total * r as f64 / size as f64;
+        while i < items.len() && done + items[i].1 <= target {
+            done += items[i].1;
+            i += 1;
+        }
+        // (the item the target falls in goes to the side it is mostly on)
+        if i < items.len() && target - done > 0.5 * items[i].1 {
+            done += items[i].1;
+            i += 1;
+        }
+        let at = match (i.checked_sub(1).map(|k| items[k].0), items.get(i).map(|t| t.0)) {
+            (Some(a), Some(b)) => 0.5 * (a + b),
+            (None, _) => f64::NEG_INFINITY,
+            (_, None) => f64::INFINITY,
+        };
+        cuts.push(at);
+    }
+    cuts
+}
+
+/// Height (Å) of the middle of stripe `s` of `n` of a level of shape `shape` (the last stripe
+/// takes the rows left over).
+fn stripe_middle(shape: &GridShape, s: usize, n: usize) -> f64 {
+    let first = s * ROWS;
+    let end = if s + 1 == n { shape.ny } else { (first + ROWS).min(shape.ny) };
+    shape.origin.y + 0.5 * (first + end - 1) as f64 * shape.h
 }
 
 impl ContinuumShare {
-    /// A share for levels of `levels[k]` = (nodes per row, rows) nodes, numbered level by level
-    /// and row by row (`cuttable[k]` false for a level every process runs whole), with
-    /// `work[k][s]` points in stripe s of level k, for `points` points.
+    /// A share for levels of shapes `levels` with nodes numbered level by level and row by row
+    /// (`cuttable[k]` false for a level every process runs whole), with `work[k][s]` points in
+    /// stripe s of level k, `interface_y` the heights (Å) of the points at level interfaces, and
+    /// `points` points. Every level is cut at the same heights (where the work of all, stripes
+    /// and interface points, is balanced), so that an interface point's nodes on the levels
+    /// around it mostly have one owner.
     pub(crate) fn new(
         comm: Arc<dyn Comm>,
-        levels: &[(usize, usize)],
+        levels: &[GridShape],
         cuttable: &[bool],
         work: &[Vec<usize>],
+        interface_y: &[f64],
         points: usize,
     ) -> Self {
         let (rank, size) = (comm.rank(), comm.size());
+        let cut_here = |k: usize| cuttable[k] && work[k].len() >= 2;
+        let mut items: Vec<(f64, f64)> = interface_y.iter().map(|&y| (y, INTERFACE_POINT_WORK)).collect();
+        for (k, w) in work.iter().enumerate().filter(|&(k, _)| cut_here(k)) {
+            items.extend(w.iter().enumerate().map(|(s, &c)| (stripe_middle(&levels[k], s, w.len()), c as f64)));
+        }
+        let cuts = common_cuts(items, size);
         let mut bounds = Vec::new();
         let (mut bucket_stripe, mut computes_bucket, mut bucket_ranks) = (Vec::new(), Vec::new(), Vec::new());
         let (mut node_owner, mut halo) = (Vec::new(), Vec::new());
-        for (k, (&(nx, ny), w)) in levels.iter().zip(work).enumerate() {
-            let n = w.len();
-            let b = if cuttable[k] && n >= 2 { cut(w, size) } else { Vec::new() };
+        for (k, (shape, w)) in levels.iter().zip(work).enumerate() {
+            let (nx, ny, n) = (shape.nx, shape.ny, w.len());
+            let b: Vec<usize> = if cut_here(k) {
+                // (rank r takes the stripes whose middles lie between its cuts)
+                let below = |y: f64| (0..n).filter(|&s| stripe_middle(shape, s, n) < y).count();
+                std::iter::once(0).chain(cuts.iter().map(|&y| below(y))).chain(std::iter::once(n)).collect()
+            } else {
+                Vec::new()
+            };
             let owner = |s: usize| (0..size).find(|&r| b[r] <= s && s < b[r + 1]).unwrap();
             for s in 0..n {
                 bucket_stripe.push((k as u32, s as u32));
@@ -120,15 +194,15 @@ impl ContinuumShare {
             }
             bounds.push(b);
         }
-        ContinuumShare {
+        let mut share = ContinuumShare {
             comm,
             rank,
             size,
             bounds,
             bucket_stripe,
             computes_bucket,
+            bucket_place: Vec::new(),
             bucket_ranks,
-            needed: vec![false; node_owner.len()],
             node_owner,
             halo,
             current: vec![true; points],
@@ -141,12 +215,14 @@ impl ContinuumShare {
             send: Vec::new(),
             recv: Vec::new(),
             counts: vec![0; size],
-        }
-    }
-
-    /// The rank that owns bucket `b` (of a level the processes share).
-    fn owner(&self, b: u32) -> usize {
-        self.bucket_ranks[b as usize].0 as usize
+        };
+        share.bucket_place = (0..share.bucket_stripe.len())
+            .map(|b| {
+                let place = share.place_of_bucket(b);
+                (place, share.computes(place, rank))
+            })
+            .collect();
+        share
     }
 
     /// The place of the points of bucket `b`: the bucket, or everywhere on a level every process
@@ -155,55 +231,100 @@ impl ContinuumShare {
         if self.bounds[self.bucket_stripe[b].0 as usize].is_empty() { EVERYWHERE } else { b as u32 }
     }
 
+    /// Hands over the nodes `nodes` flags (one flag per node) too after each nodal phase, from
+    /// their owners to all.
+    pub(crate) fn hand_over_too(&mut self, nodes: &[bool]) {
+        for ((h, &q), &n) in self.halo.iter_mut().zip(&self.node_owner).zip(nodes) {
+            *h |= n && q != u32::MAX;
+        }
+    }
+
+    /// True if one rank alone computes the points of `place`.
+    pub(crate) fn one_rank(&self, place: u32) -> bool {
+        matches!(self.computers(place), Computers::Range(lo, hi) if lo == hi)
+    }
+
+    /// The place of ranks `lo..=hi` (every process, if the ranks are too many to name).
+    fn rank_range(&self, lo: usize, hi: usize) -> u32 {
+        if self.size > RANGE_RANKS { EVERYWHERE } else { RANK_RANGE | ((lo as u32) << 15) | hi as u32 }
+    }
+
+    /// Who computes the points of `place`.
+    fn computers(&self, place: u32) -> Computers {
+        if place == EVERYWHERE {
+            Computers::All
+        } else if place & RANK_RANGE != 0 {
+            Computers::Range(((place >> 15) & RANGE_RANKS as u32) as usize, (place & RANGE_RANKS as u32) as usize)
+        } else if self.bounds[self.bucket_stripe[place as usize].0 as usize].is_empty() {
+            Computers::All
+        } else {
+            let (owner, after) = self.bucket_ranks[place as usize];
+            Computers::Bucket(owner, after)
+        }
+    }
+
+    /// The place of a point at a level interface whose nodes lie in the rows `rows` (level,
+    /// first row, last row) of their levels: the ranks that own any of those rows (every
+    /// process if one of the levels is not cut).
+    pub(crate) fn interface_place(&self, rows: impl Iterator<Item = (usize, usize, usize)>) -> u32 {
+        let (mut lo, mut hi) = (usize::MAX, 0);
+        for (k, j0, j1) in rows {
+            let b = &self.bounds[k];
+            if b.is_empty() {
+                return EVERYWHERE;
+            }
+            let n = b[self.size];
+            // the rank owning a row's stripe: the last whose range starts at or before it
+            let owner = |j: usize| b.partition_point(|&start| start <= (j / ROWS).min(n - 1)) - 1;
+            lo = lo.min(owner(j0));
+            hi = hi.max(owner(j1));
+        }
+        if lo > hi { EVERYWHERE } else { self.rank_range(lo.min(self.size - 1), hi.min(self.size - 1)) }
+    }
+
     /// True if rank `r` computes the points of `place`.
     pub(crate) fn computes(&self, place: u32, r: usize) -> bool {
-        if place == EVERYWHERE || self.bounds[self.bucket_stripe[place as usize].0 as usize].is_empty() {
-            return true;
+        match self.computers(place) {
+            Computers::All => true,
+            Computers::Range(lo, hi) => (lo..=hi).contains(&r),
+            Computers::Bucket(owner, after) => owner == r as u32 || after == r as u32,
         }
-        let (owner, after) = self.bucket_ranks[place as usize];
-        owner == r as u32 || after == r as u32
     }
 
     /// True if this process must hand a point it computed at `place` to others for `next`: it
-    /// owns `place`, and a rank that does not compute `place` computes `next`.
+    /// holds the state for `place` ([`ContinuumShare::state_owner`]), and a rank that does not
+    /// compute `place` computes `next`.
     pub(crate) fn hands_over(&self, place: u32, next: u32) -> bool {
         if self.state_owner(place) != Some(self.rank) {
             return false;
         }
-        if self.state_owner(next).is_none() {
-            // (every process computes it next)
-            return (0..self.size).any(|r| !self.computes(place, r));
+        let misses = |r: usize| !self.computes(place, r);
+        match self.computers(next) {
+            Computers::All => (0..self.size).any(misses),
+            Computers::Range(lo, hi) => (lo..=hi).any(misses),
+            Computers::Bucket(owner, after) => misses(owner as usize) || (after != u32::MAX && misses(after as usize)),
         }
-        let (owner, after) = self.bucket_ranks[next as usize];
-        !self.computes(place, owner as usize) || (after != u32::MAX && !self.computes(place, after as usize))
     }
 
-    /// The rank that owns the current state of a point at `place` (to hand it to all), or none
-    /// where every process holds it.
+    /// The rank that hands the current state of a point at `place` to others (the owner of its
+    /// bucket, the first rank of its range), or none where every process holds it.
     fn state_owner(&self, place: u32) -> Option<usize> {
-        if place == EVERYWHERE || self.bounds[self.bucket_stripe[place as usize].0 as usize].is_empty() {
-            None
-        } else {
-            Some(self.owner(place))
+        match self.computers(place) {
+            Computers::All => None,
+            Computers::Range(lo, _) => Some(lo),
+            Computers::Bucket(owner, _) => Some(owner as usize),
         }
     }
 
-    /// Sets the nodes handed over after the nodal phases of this step: those the other
-    /// processes reach from their stripes, `shared` (the nodes of the points every process
-    /// computes) and `read_nodes`.
-    pub(crate) fn prepare_lists(&mut self, shared: impl Iterator<Item = u32>) {
-        self.needed.clone_from(&self.halo);
-        for n in shared {
-            self.needed[n as usize] = true;
-        }
-        for (need, &read) in self.needed.iter_mut().zip(&self.read_nodes) {
-            *need |= read;
-        }
+    /// Sets the nodes handed over after the nodal phases of this step: those others may read
+    /// (`halo`) and `read_nodes`.
+    pub(crate) fn prepare_lists(&mut self) {
         for l in &mut self.lists {
             l.clear();
         }
-        for (n, (&need, &q)) in self.needed.iter().zip(&self.node_owner).enumerate() {
-            if need && q != u32::MAX {
+        let read = |n: usize| self.read_nodes.get(n).copied().unwrap_or(false);
+        for (n, (&need, &q)) in self.halo.iter().zip(&self.node_owner).enumerate() {
+            if (need || read(n)) && q != u32::MAX {
                 self.lists[q as usize].push(n as u32);
             }
         }
@@ -350,36 +471,33 @@ impl ContinuumShare {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nanoindent_core::Vec2;
 
     #[test]
-    fn the_cut_balances_the_shares_with_the_stripe_before() {
-        let work = [5, 0, 9, 12, 3, 3, 8, 10, 0, 4];
-        let share = |b: &[usize], r: usize| -> usize {
-            let before = if b[r] > 0 && b[r] < b[r + 1] { work[b[r] - 1] } else { 0 };
-            before + work[b[r]..b[r + 1]].iter().sum::<usize>()
-        };
-        for size in [2, 3, 4] {
-            let b = cut(&work, size);
-            assert_eq!((b[0], b[size]), (0, work.len()));
-            assert!(b.windows(2).all(|w| w[0] <= w[1]), "{b:?}");
-            let largest = (0..size).map(|r| share(&b, r)).max().unwrap();
-            // no cut into contiguous ranges does better (all of them, by brute force)
-            let mut best = usize::MAX;
-            let mut cuts = vec![vec![0]];
-            for _ in 1..size {
-                cuts = cuts
-                    .into_iter()
-                    .flat_map(|c| (*c.last().unwrap()..=work.len()).map(move |s| [c.clone(), vec![s]].concat()))
-                    .collect();
-            }
-            for mut c in cuts {
-                c.push(work.len());
-                best = best.min((0..size).map(|r| share(&c, r)).max().unwrap());
-            }
-            assert_eq!(largest, best, "{size} ranks: {b:?}");
-        }
-        // with fewer stripes than ranks some own none
-        let b = cut(&[1, 1], 3);
-        assert!(b.windows(2).all(|w| w[0] <= w[1]) && b[0] == 0 && b[3] == 2, "{b:?}");
+    fn the_common_cuts_balance_the_work_in_order_of_height() {
+        let items: Vec<(f64, f64)> = (0..10).map(|k| (k as f64, 1.0)).collect();
+        assert_eq!(common_cuts(items.clone(), 2), [4.5]);
+        // in any order; an item the target falls in goes to the side it is mostly on
+        assert_eq!(common_cuts(items.iter().rev().copied().collect(), 3), [2.5, 6.5]);
+        // a heavy item is not split
+        assert_eq!(common_cuts(vec![(0.0, 1.0), (1.0, 1.0), (2.0, 8.0)], 2), [1.5]);
+        // ranks beyond the work get none
+        assert_eq!(common_cuts(vec![(1.0, 1.0)], 3), [f64::NEG_INFINITY, f64::INFINITY]);
+    }
+
+    #[test]
+    fn every_level_is_cut_at_the_same_height() {
+        // a coarse level (stripes 16 Å high, middles at 6, 22, 38, 54 Å) and a fine one above
+        // its lower part (stripes 8 Å high, middles at 19, 27, 35, 43 Å), ten points a stripe
+        let shape = |y0: f64, h: f64| GridShape { origin: Vec2::new(0.0, y0), h, nx: 5, ny: 16, periodic: [false; 2] };
+        let levels = [shape(0.0, 4.0), shape(16.0, 2.0)];
+        let work = vec![vec![10; 4], vec![10; 4]];
+        let comm: Arc<dyn Comm> = Arc::new(nanoindent_core::comm::ThreadGroup::new(2).remove(0));
+        let share =
+            |interface_y: &[f64]| ContinuumShare::new(comm.clone(), &levels, &[true, true], &work, interface_y, 0);
+        // the halves meet at 31 Å: two stripes of each level below, two above
+        assert_eq!(share(&[]).bounds, [vec![0, 2, 4], vec![0, 2, 4]]);
+        // interface points high up move the cut up, to 36.5 Å, past a fine stripe
+        assert_eq!(share(&[50.0; 10]).bounds, [vec![0, 2, 4], vec![0, 3, 4]]);
     }
 }

@@ -57,6 +57,34 @@ struct Stencil {
 /// Marks a stencil that uses the tensor-product weights of its level.
 const REGULAR: u32 = u32::MAX;
 
+/// `Stencil::irregular` of a point at a level interface that another process computes in this
+/// step (with a share): it has no composite weights here.
+const ELSEWHERE: u32 = u32::MAX - 1;
+
+/// How far, in cells of its level, the nodes of a point's composite weights can lie from it
+/// along each axis: its half-width (at most half a cell), a cell of the coarser level next to
+/// it (two cells), and the way from a transitional node of that level to the nodes of the
+/// level beyond it that it hangs from (two cells), rounded up.
+const INTERFACE_REACH_CELLS: f64 = 5.0;
+
+/// The levels whose nodes the composite weights of a point on level `k` whose reach lies in the
+/// box `lo..hi` (Å) can be on: its own; the finer one next to it, if the box meets its region;
+/// the coarser one next to it and the one beyond (a transitional node of the first hangs from
+/// nodes of the second), each where the box is not inside the region of the level above it
+/// (only outside that region are there cells of the level, and transitional nodes on its edge).
+fn reachable_levels(grid: &Grid, k: usize, lo: Vec2, hi: Vec2) -> impl Iterator<Item = usize> + '_ {
+    let last = grid.levels.len() - 1;
+    (k.saturating_sub(2)..=(k + 1).min(last)).filter(move |&l| {
+        if l == k {
+            return true;
+        }
+        let (r0, r1) = grid.levels[if l < k { l + 1 } else { l }].bounds();
+        let inside = lo.x > r0.x && hi.x < r1.x && lo.y > r0.y && hi.y < r1.y;
+        let meets = hi.x >= r0.x && lo.x <= r1.x && hi.y >= r0.y && lo.y <= r1.y;
+        if l < k { !inside } else { meets }
+    })
+}
+
 /// Composite weights of the points at level interfaces (CSR rows in point order).
 #[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 struct Irregular {
@@ -85,6 +113,9 @@ struct Stripes {
     colours: [Vec<u32>; 2],
     /// Fill positions while bucketing (scratch).
     fill: Vec<usize>,
+    /// Each point's bucket while bucketing, `u32::MAX` for none (scratch).
+    #[serde(skip)]
+    bucket_of_point: Vec<u32>,
 }
 
 impl Stripes {
@@ -348,6 +379,25 @@ impl Solver {
                 (0..p.len() as u32)
                     .filter(|&k| is_current(k as usize) && self.stencils[k as usize].irregular != REGULAR),
             );
+            if let Some(share) = self.share.as_mut() {
+                // (with a share, only those this process computes: their places are those
+                // `place_at` gave them at the end of the last step, or everywhere)
+                for &k in &irr.points {
+                    let k = k as usize;
+                    let place = share.next_place[k];
+                    debug_assert!(
+                        place == EVERYWHERE
+                            || place == Self::interface_place(grid, share, p.x[k], self.stencils[k].level as usize),
+                        "point {k}: its place from the last step is not that of a point at a level interface"
+                    );
+                    share.place[k] = place;
+                    share.active[k] = share.computes(place, share.rank);
+                    if !share.active[k] {
+                        self.stencils[k].irregular = ELSEWHERE;
+                    }
+                }
+                irr.points.retain(|&k| share.active[k as usize]);
+            }
             let stencils = &self.stencils;
             let chunks: Vec<(Vec<usize>, Vec<Weight>)> = irr
                 .points
@@ -412,45 +462,47 @@ impl Solver {
             }
         }
         let buckets = st.levels.last().map_or(0, |&(f, n, _)| f + n);
-        let bucket_of = |s: &Stencil| Stripes::bucket(&st.levels, levels, s.level as usize, s.first[1]);
         // (with a share, only the points whose state this process holds)
         let current = self.share.as_ref().map(|s| &s.current[..]);
-        let counted = |p: usize, s: &Stencil| s.irregular == REGULAR && current.is_none_or(|c| c[p]);
+        // each point's bucket (`u32::MAX`: none), looked up once
+        let mut bucket = std::mem::take(&mut st.bucket_of_point);
+        bucket.clear();
+        bucket.extend(self.stencils.iter().enumerate().map(|(p, s)| {
+            if s.irregular == REGULAR && current.is_none_or(|c| c[p]) {
+                Stripes::bucket(&st.levels, levels, s.level as usize, s.first[1]) as u32
+            } else {
+                u32::MAX
+            }
+        }));
         let mut offsets = std::mem::take(&mut st.offsets);
         offsets.clear();
         offsets.resize(buckets + 1, 0);
-        for (p, s) in self.stencils.iter().enumerate() {
-            if counted(p, s) {
-                offsets[bucket_of(s) + 1] += 1;
-            }
+        for &b in bucket.iter().filter(|&&b| b != u32::MAX) {
+            offsets[b as usize + 1] += 1;
         }
         for k in 0..buckets {
             offsets[k + 1] += offsets[k];
         }
         st.fill.clone_from(&offsets);
         st.points.resize(offsets[buckets], 0);
-        for (p, s) in self.stencils.iter().enumerate() {
-            if counted(p, s) {
-                let k = bucket_of(s);
-                st.points[st.fill[k]] = p as u32;
-                st.fill[k] += 1;
-            }
+        for (p, &b) in bucket.iter().enumerate().filter(|&(_, &b)| b != u32::MAX) {
+            st.points[st.fill[b as usize]] = p as u32;
+            st.fill[b as usize] += 1;
         }
         st.offsets = offsets;
         if let Some(share) = self.share.as_mut() {
             // each point's place in this step, and whether this process computes it
-            for (p, s) in self.stencils.iter().enumerate() {
+            // (the points at level interfaces have theirs from `compute_stencils`)
+            for (p, &b) in bucket.iter().enumerate() {
                 if !share.current[p] {
                     share.active[p] = false;
-                    continue;
+                } else if b != u32::MAX {
+                    (share.place[p], share.active[p]) = share.bucket_place[b as usize];
                 }
-                let place = if s.irregular == REGULAR { share.place_of_bucket(bucket_of(s)) } else { EVERYWHERE };
-                share.place[p] = place;
-                share.active[p] = share.computes(place, share.rank);
             }
-            let irr = &self.irregular;
-            share.prepare_lists(irr.entries.iter().map(|e| e.0));
+            share.prepare_lists();
         }
+        self.stripes.bucket_of_point = bucket;
     }
 
     /// Calls `work(p)` for every point: the stripes of one colour of every level in parallel,
@@ -486,6 +538,9 @@ impl Solver {
     #[inline(always)]
     fn for_nodes(levels: &[Level], irr: &Irregular, s: &Stencil, mut f: impl FnMut(usize, f64, Vec2)) {
         if s.irregular != REGULAR {
+            if s.irregular == ELSEWHERE {
+                return;
+            }
             let r = s.irregular as usize;
             for &(n, w, g) in &irr.entries[irr.offsets[r]..irr.offsets[r + 1]] {
                 f(n as usize, w, g);
@@ -997,9 +1052,9 @@ impl Solver {
     }
 
     /// Where the work of a point at `x` made for level `level` runs in a step
-    /// from here: its bucket, or everywhere (at a level interface, on a level every process runs
-    /// whole, or when it is about to split). Decided as `refine_points` and `compute_stencils`
-    /// decide.
+    /// from here: its bucket, the ranks of its reach at a level interface
+    /// ([`Solver::interface_place`]), or everywhere (on a level every process runs whole, or
+    /// when it is about to split). Decided as `refine_points` and `compute_stencils` decide.
     fn place_at(&self, share: &ContinuumShare, x: Vec2, level: u8) -> u32 {
         let grid = &self.grid;
         let multilevel = grid.levels.len() > 1;
@@ -1010,9 +1065,84 @@ impl Solver {
         let g = &grid.levels[k].shape;
         let (fx, fy) = (first_node(x.x, g.origin.x, g.h), first_node(x.y, g.origin.y, g.h));
         if multilevel && !Self::regular_stencil(grid, &self.regular_from, k, [fx, fy]) {
-            return EVERYWHERE;
+            return Self::interface_place(grid, share, x, k);
         }
         share.place_of_bucket(Stripes::bucket(&self.stripes.levels, &grid.levels, k, fy))
+    }
+
+    /// The place of a point at a level interface at `x` on level `k`: the ranks that own a node
+    /// row within its reach (`INTERFACE_REACH_CELLS`) on the levels its composite weights can
+    /// reach ([`reachable_levels`]).
+    fn interface_place(grid: &Grid, share: &ContinuumShare, x: Vec2, k: usize) -> u32 {
+        Self::interface_place_over(grid, share, x, x, k)
+    }
+
+    /// As [`Solver::interface_place`] for all points on level `k` in the box `lo..hi` (Å).
+    fn interface_place_over(grid: &Grid, share: &ContinuumShare, lo: Vec2, hi: Vec2, k: usize) -> u32 {
+        let reach = Vec2::splat(INTERFACE_REACH_CELLS * grid.levels[k].shape.h);
+        let (lo, hi) = (lo - reach, hi + reach);
+        share.interface_place(reachable_levels(grid, k, lo, hi).map(|l| {
+            let s = &grid.levels[l].shape;
+            let row = |y: f64| ((y - s.origin.y) / s.h).floor().clamp(0.0, (s.ny - 1) as f64) as usize;
+            (l, row(lo.y), row(hi.y) + 1)
+        }))
+    }
+
+    /// Per node: whether it lies within reach of a place where a point at a level interface
+    /// can be (a point whose stencil on its level is not regular there) that more than one
+    /// rank of `share` computes, on the levels its composite weights can reach: the nodes
+    /// such points may read that another process owns (a point one rank computes reads only
+    /// nodes it owns). With no share, every such place.
+    fn interface_nodes(&mut self, share: Option<&ContinuumShare>) -> Vec<bool> {
+        let mut near = vec![false; self.grid.node_count()];
+        if self.grid.levels.len() < 2 {
+            return near;
+        }
+        self.tabulate_regular();
+        let grid = &self.grid;
+        let last = grid.levels.len() - 1;
+        for k in 0..=last {
+            let s = grid.levels[k].shape;
+            let (region, child) = (grid.levels[k].bounds(), (k < last).then(|| grid.levels[k + 1].bounds()));
+            let reach = INTERFACE_REACH_CELLS * s.h;
+            for fy in -1..s.ny as i64 {
+                for fx in -1..s.nx as i64 {
+                    if Self::regular_stencil(grid, &self.regular_from, k, [fx, fy]) {
+                        continue;
+                    }
+                    // where a point with this first node is (`first_node`): within half a cell
+                    // either side of the node after it
+                    let lo = s.origin + Vec2::new(fx as f64 + 0.5, fy as f64 + 0.5) * s.h;
+                    let hi = lo + Vec2::splat(s.h);
+                    let in_region = k == 0
+                        || (hi.x >= region.0.x && lo.x <= region.1.x && hi.y >= region.0.y && lo.y <= region.1.y);
+                    let covered =
+                        child.is_some_and(|(c0, c1)| lo.x > c0.x && hi.x < c1.x && lo.y > c0.y && hi.y < c1.y);
+                    if !in_region || covered {
+                        continue;
+                    }
+                    if share.is_some_and(|sh| sh.one_rank(Self::interface_place_over(grid, sh, lo, hi, k))) {
+                        continue;
+                    }
+                    let (lo, hi) = (lo - Vec2::splat(reach), hi + Vec2::splat(reach));
+                    for l in reachable_levels(grid, k, lo, hi) {
+                        let t = &grid.levels[l];
+                        let sh = t.shape;
+                        let index = |v: f64, o: f64| ((v - o) / sh.h).floor() as i64;
+                        let (i0, i1) = (index(lo.x, sh.origin.x), index(hi.x, sh.origin.x) + 1);
+                        let (j0, j1) = (index(lo.y, sh.origin.y), index(hi.y, sh.origin.y) + 1);
+                        for j in j0..=j1 {
+                            for i in i0..=i1 {
+                                if let Some(n) = sh.index(i, j) {
+                                    near[t.offset + n] = true;
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        near
     }
 
     /// Shares the work of the coming steps among the processes of `comm` ([`ContinuumShare`],
@@ -1033,8 +1163,17 @@ impl Solver {
             work[k] = (first..first + n).map(|b| st.offsets[b + 1] - st.offsets[b]).collect();
             cuttable.push(!serial && !self.grid.levels[k].shape.periodic[1]);
         }
-        let levels: Vec<_> = self.grid.levels.iter().map(|l| (l.shape.nx, l.shape.ny)).collect();
-        self.share = Some(ContinuumShare::new(comm, &levels, &cuttable, &work, self.points.len()));
+        let levels: Vec<_> = self.grid.levels.iter().map(|l| l.shape).collect();
+        let interface_y: Vec<f64> = self.irregular.points.iter().map(|&p| self.points.x[p as usize].y).collect();
+        let mut share = ContinuumShare::new(comm, &levels, &cuttable, &work, &interface_y, self.points.len());
+        share.hand_over_too(&self.interface_nodes(Some(&share)));
+        // (the points at level interfaces run where their places say from the first step)
+        for &p in &self.irregular.points {
+            let p = p as usize;
+            share.next_place[p] =
+                Self::interface_place(&self.grid, &share, self.points.x[p], self.stencils[p].level as usize);
+        }
+        self.share = Some(share);
         true
     }
 
@@ -1148,5 +1287,64 @@ impl Solver {
         self.compute_stencils();
         self.map_momentum(false);
         (self.grid.mass.iter().sum(), self.grid.momentum.iter().fold(Vec2::ZERO, |a, b| a + *b))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::GridShape;
+
+    /// The bounds that the processes' ranges for points at level interfaces, and the nodes they
+    /// hand over for them, rest on: the composite weights of such a point reach no node farther
+    /// than `INTERFACE_REACH_CELLS` cells of its level along either axis, nor on a level outside
+    /// `reachable_levels`, and `interface_nodes` flags all their nodes.
+    #[test]
+    fn the_weights_of_interface_points_stay_within_their_reach() {
+        // regions one coarser cell inside their parents, so that the transitional nodes of the
+        // middle level hang from nodes of the coarsest
+        let base = GridShape { origin: Vec2::new(-8.0, -8.0), h: 4.0, nx: 17, ny: 16, periodic: [false, false] };
+        let regions = [(Vec2::new(8.0, 8.0), Vec2::new(36.0, 48.0)), (Vec2::new(10.0, 10.0), Vec2::new(34.0, 46.0))];
+        let grid = Grid::refined(base, &regions).unwrap();
+        // a lattice of positions out of step with the cells, each at its level's largest
+        // half-width
+        let mut points = Points::default();
+        for j in 0..200 {
+            for i in 0..160 {
+                let x = Vec2::new(-7.9 + 0.3137 * i as f64, -7.9 + 0.2917 * j as f64);
+                let k = grid.level_at(x);
+                points.push(x, 1.0, 1.0, 0.5 * grid.levels[k].shape.h);
+                *points.level.last_mut().unwrap() = k as u8;
+            }
+        }
+        let material = LinearElastic { c11: 5.0, c12: 3.0, c66: 1.0, density: 1.0 };
+        let mut s = Solver::new(grid, points, material);
+        let near = s.interface_nodes(None);
+        let weights = s.point_weights();
+        assert_eq!(weights.len(), 200 * 160, "no point splits");
+        let (mut at_interfaces, mut farthest) = (0, 0.0f64);
+        for (p, w) in weights.iter().enumerate() {
+            let x = s.points.x[p];
+            let k = s.grid.level_at(x);
+            let h = s.grid.levels[k].shape.h;
+            let interface = s.stencils[p].irregular != REGULAR;
+            at_interfaces += usize::from(interface);
+            for &(n, _, _) in w {
+                let d = (s.grid.node_position(n) - x).abs() / h;
+                farthest = farthest.max(d.max_element());
+                assert!(d.max_element() <= INTERFACE_REACH_CELLS, "point {p} at {x} (level {k}) reaches node {n}: {d}");
+                let l = s.grid.locate(n).0;
+                let reach = Vec2::splat(INTERFACE_REACH_CELLS * h);
+                assert!(
+                    reachable_levels(&s.grid, k, x - reach, x + reach).any(|m| m == l),
+                    "point {p} at {x} (level {k}) reaches level {l}"
+                );
+                assert!(!interface || near[n], "point {p} at {x} (level {k}): node {n} is not flagged");
+            }
+        }
+        assert!(at_interfaces > 2000, "{at_interfaces} points at level interfaces");
+        // (the lattice meets the farthest case: half a cell, a cell of the next level and half
+        // a cell of the one beyond, 4.5 cells)
+        assert!(farthest > 4.4, "the farthest node is {farthest} cells away");
     }
 }

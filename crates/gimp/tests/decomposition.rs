@@ -105,7 +105,7 @@ fn on_processes(size: usize, steps: usize) -> Vec<Outcome> {
 }
 
 #[test]
-fn two_and_three_processes_give_the_bits_of_one() {
+fn two_three_and_four_processes_give_the_bits_of_one() {
     let steps = 250;
     let serial = run(None, steps);
     let start = swirling_block();
@@ -113,7 +113,7 @@ fn two_and_three_processes_give_the_bits_of_one() {
     let moved = serial.0.iter().zip(&start.points.x).map(|(p, x)| (Vec2::new(p[0], p[1]) - *x).length());
     let most = moved.fold(0.0, f64::max);
     assert!(most > 5.0, "points must cross stripes of four rows: {most} Å");
-    for size in [2, 3] {
+    for size in [2, 3, 4] {
         for (rank, r) in on_processes(size, steps).iter().enumerate() {
             assert!(r.2 < 0.85, "{size} processes, rank {rank} computed {:.0} % of the points", 100.0 * r.2);
             assert_eq!(r.0.len(), serial.0.len(), "{size} processes, rank {rank}: number of points");
