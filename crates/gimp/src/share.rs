@@ -61,9 +61,8 @@ pub struct ContinuumShare {
     pub(crate) bucket_stripe: Vec<(u32, u32)>,
     /// Per bucket: whether this process computes its points.
     pub(crate) computes_bucket: Vec<bool>,
-    /// Per bucket: the place of its points ([`ContinuumShare::place_of_bucket`]) and whether
-    /// this process computes them.
-    pub(crate) bucket_place: Vec<(u32, bool)>,
+    /// Per bucket: the place of its points ([`ContinuumShare::place_of_bucket`]).
+    pub(crate) bucket_place: Vec<u32>,
     /// Per bucket: the rank that owns it, and the rank that computes it as the stripe before its
     /// own (`u32::MAX`: none); unused on levels every process runs whole.
     bucket_ranks: Vec<(u32, u32)>,
@@ -216,12 +215,7 @@ impl ContinuumShare {
             recv: Vec::new(),
             counts: vec![0; size],
         };
-        share.bucket_place = (0..share.bucket_stripe.len())
-            .map(|b| {
-                let place = share.place_of_bucket(b);
-                (place, share.computes(place, rank))
-            })
-            .collect();
+        share.bucket_place = (0..share.bucket_stripe.len()).map(|b| share.place_of_bucket(b)).collect();
         share
     }
 

@@ -75,14 +75,19 @@ const INTERFACE_REACH_CELLS: f64 = 5.0;
 fn reachable_levels(grid: &Grid, k: usize, lo: Vec2, hi: Vec2) -> impl Iterator<Item = usize> + '_ {
     let last = grid.levels.len() - 1;
     (k.saturating_sub(2)..=(k + 1).min(last)).filter(move |&l| {
-        if l == k {
-            return true;
-        }
-        let (r0, r1) = grid.levels[if l < k { l + 1 } else { l }].bounds();
-        let inside = lo.x > r0.x && hi.x < r1.x && lo.y > r0.y && hi.y < r1.y;
-        let meets = hi.x >= r0.x && lo.x <= r1.x && hi.y >= r0.y && lo.y <= r1.y;
-        if l < k { !inside } else { meets }
+        let region = grid.levels[if l < k { l + 1 } else { l }].bounds();
+        l == k || if l < k { !box_inside(lo, hi, region) } else { box_meets(lo, hi, region) }
     })
+}
+
+/// True if the box `lo..hi` lies strictly inside the rectangle `region` (corners, Å).
+fn box_inside(lo: Vec2, hi: Vec2, (r0, r1): (Vec2, Vec2)) -> bool {
+    lo.x > r0.x && hi.x < r1.x && lo.y > r0.y && hi.y < r1.y
+}
+
+/// True if the box `lo..hi` meets the closed rectangle `region` (corners, Å).
+fn box_meets(lo: Vec2, hi: Vec2, (r0, r1): (Vec2, Vec2)) -> bool {
+    hi.x >= r0.x && lo.x <= r1.x && hi.y >= r0.y && lo.y <= r1.y
 }
 
 /// Composite weights of the points at level interfaces (CSR rows in point order).
@@ -497,7 +502,8 @@ impl Solver {
                 if !share.current[p] {
                     share.active[p] = false;
                 } else if b != u32::MAX {
-                    (share.place[p], share.active[p]) = share.bucket_place[b as usize];
+                    (share.place[p], share.active[p]) =
+                        (share.bucket_place[b as usize], share.computes_bucket[b as usize]);
                 }
             }
             share.prepare_lists();
@@ -1114,11 +1120,8 @@ impl Solver {
                     // either side of the node after it
                     let lo = s.origin + Vec2::new(fx as f64 + 0.5, fy as f64 + 0.5) * s.h;
                     let hi = lo + Vec2::splat(s.h);
-                    let in_region = k == 0
-                        || (hi.x >= region.0.x && lo.x <= region.1.x && hi.y >= region.0.y && lo.y <= region.1.y);
-                    let covered =
-                        child.is_some_and(|(c0, c1)| lo.x > c0.x && hi.x < c1.x && lo.y > c0.y && hi.y < c1.y);
-                    if !in_region || covered {
+                    let in_region = k == 0 || box_meets(lo, hi, region);
+                    if !in_region || child.is_some_and(|c| box_inside(lo, hi, c)) {
                         continue;
                     }
                     if share.is_some_and(|sh| sh.one_rank(Self::interface_place_over(grid, sh, lo, hi, k))) {
