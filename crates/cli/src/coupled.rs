@@ -30,7 +30,7 @@ use nanoindent_core::parallel::SharedMut;
 use nanoindent_core::rng::Stream;
 use nanoindent_core::units::{BOLTZMANN_EV_PER_K, MVV_TO_EV};
 use nanoindent_coupling::detection::{Detection, DetectionBand};
-use nanoindent_coupling::handshake::{VelocityAverager, Zone, Zones, atoms_to_nodes};
+use nanoindent_coupling::handshake::{HatWeights, VelocityAverager, Zone, Zones, fit_nodes};
 use nanoindent_gimp::Solver;
 use nanoindent_md::Atoms;
 use nanoindent_md::system::AtomScope;
@@ -185,12 +185,36 @@ pub struct Coupling {
     /// Grid velocities at the start and the end of the current continuum step.
     v_old: Vec<Vec2>,
     v_new: Vec<Vec2>,
-    node_v: Vec<Vec2>,
-    scratch: Vec<usize>,
-    fit_x: Vec<Vec2>,
-    /// Masses of the fit atoms and their indices 0…n in the fit arrays.
+    /// Masses of the fit atoms.
     fit_m: Vec<f64>,
-    fit_order: Vec<usize>,
+    /// Scratch of the fit, per fit atom: position in the workpiece frame (Å), grid functions,
+    /// velocity (Å/ps); the fit atoms this process fits from; per node: whether this process
+    /// fits it, and the fitted velocities (Å/ps); the numbers handed round.
+    #[serde(skip)]
+    fit_x: Vec<Vec2>,
+    #[serde(skip)]
+    fit_weights: Vec<HatWeights>,
+    #[serde(skip)]
+    fit_v: Vec<Vec2>,
+    #[serde(skip)]
+    fit_some: Vec<usize>,
+    #[serde(skip)]
+    fit_wanted: Vec<bool>,
+    #[serde(skip)]
+    node_v: Vec<Vec2>,
+    #[serde(skip)]
+    fit_send: Vec<f64>,
+    #[serde(skip)]
+    fit_all: Vec<f64>,
+    #[serde(skip)]
+    scratch: Vec<usize>,
+    /// With several processes: rank r fits the inner nodes `fit_bounds[r]..fit_bounds[r + 1]`
+    /// (indices into `inner_nodes`, cut where the atoms that reach them are evened out; made at
+    /// the first fit), and the processes.
+    #[serde(skip)]
+    fit_bounds: Vec<usize>,
+    #[serde(skip)]
+    comm: Option<std::sync::Arc<dyn nanoindent_core::comm::Comm>>,
     /// Atom positions at the last `window` continuum steps (oldest first), and the atoms' mean
     /// velocities over that window.
     history: std::collections::VecDeque<Vec<Vec2>>,
@@ -384,8 +408,15 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
         node_v: vec![Vec2::ZERO; n_nodes],
         scratch: Vec::new(),
         fit_x: Vec::new(),
+        fit_weights: Vec::new(),
+        fit_v: Vec::new(),
+        fit_some: Vec::new(),
+        fit_wanted: Vec::new(),
+        fit_send: Vec::new(),
+        fit_all: Vec::new(),
+        fit_bounds: Vec::new(),
+        comm: None,
         fit_m: vec![md.sys.atoms.mass_amu; n_fit],
-        fit_order: (0..n_fit).collect(),
         history: std::collections::VecDeque::new(),
         window: ((c.time_average_ps / (cfg.gimp.md_steps_per_step as f64 * md.sys.dt_ps)).round() as usize).max(1),
         step_v: Vec::new(),
@@ -424,24 +455,7 @@ impl Coupling {
             if self.history.len() == self.window { self.history.pop_front() } else { None }.unwrap_or_default();
         snapshot.clone_from(&atoms.x);
         self.history.push_back(snapshot);
-        self.fit_x.clear();
-        self.fit_x.extend(self.fit_atoms.iter().map(|&k| atoms.x[k] + self.offset));
-        let unaveraged: Vec<Vec2>;
-        let v: &[Vec2] = if self.averaging {
-            self.averager.average(&atoms.x, &self.step_v, &self.fit_atoms, self.neighbour_radius_a)
-        } else {
-            unaveraged = self.fit_atoms.iter().map(|&k| self.step_v[k]).collect();
-            &unaveraged
-        };
-        let nodes = atoms_to_nodes(&self.solver.grid, &self.fit_x, v, &self.fit_m, &self.fit_order, &mut self.scratch);
-        self.node_v.iter_mut().for_each(|u| *u = Vec2::ZERO);
-        for &(n, u) in &nodes {
-            self.node_v[n] = u;
-        }
-        let g = &mut self.solver.grid;
-        for &n in &self.inner_nodes {
-            g.fixed_velocity[n] = self.node_v[n];
-        }
+        self.fit_inner_nodes(atoms);
         if let Some(dd) = self.dd.as_mut() {
             // the continuum carries û = u − ũ: the inner nodes follow the atoms less the change
             // of the dislocations' ũ there; the surface and the fixed bottom get their
@@ -491,9 +505,9 @@ impl Coupling {
             // a few nodes are new at each step.
             let g = &self.solver.grid;
             let covered = &mut self.drive_covered;
-            if share.read_nodes.len() != g.node_count() {
+            if share.read_nodes().len() != g.node_count() {
                 // (a new share)
-                share.read_nodes = vec![false; g.node_count()];
+                *share.read_nodes_mut() = vec![false; g.node_count()];
                 covered.clear();
             }
             covered.resize(g.node_count(), false);
@@ -502,10 +516,10 @@ impl Coupling {
                 for &(n, _) in &w[..*count] {
                     if !covered[n] {
                         covered[n] = true;
-                        if !share.read_nodes[n] {
+                        if !share.read_nodes()[n] {
                             missing.push(n as u32);
                         }
-                        flag_with_neighbours(g, n, &mut share.read_nodes);
+                        flag_with_neighbours(g, n, share.read_nodes_mut());
                     }
                 }
             }
@@ -573,10 +587,86 @@ impl Coupling {
         self.seconds.set(self.seconds.get() + t0.elapsed().as_secs_f64());
     }
 
-    /// Shares the continuum's work among the processes of `comm` from here on
-    /// ([`Solver::share_among`]); false (each process runs all of it) with discrete dislocations,
+    /// The inner zone's nodes take the velocity field of the fit atoms
+    /// ([`fit_nodes`] of their mean velocities `step_v`, averaged over neighbours if on). With
+    /// several processes each fits a range of the nodes (from the atoms that reach them alone,
+    /// so it averages those alone) and they hand the values round: the same bits as one process.
+    fn fit_inner_nodes(&mut self, atoms: &Atoms) {
+        let g = &self.solver.grid;
+        let offset = self.offset;
+        self.fit_x.clear();
+        self.fit_x.extend(self.fit_atoms.iter().map(|&k| atoms.x[k] + offset));
+        self.fit_x.par_iter().with_min_len(256).map(|&x| g.hat_weights(x)).collect_into_vec(&mut self.fit_weights);
+        let (rank, size) = self.comm.as_ref().map_or((0, 1), |c| (c.rank(), c.size()));
+        self.fit_wanted.clear();
+        self.fit_wanted.resize(g.node_count(), false);
+        if self.fit_bounds.len() != size + 1 {
+            // (the cut from the atoms that reach each node, the same on every process)
+            let mut reached = vec![0u64; g.node_count()];
+            for (w, count) in &self.fit_weights {
+                for &(n, w) in &w[..*count] {
+                    reached[n] += u64::from(w > 0.0);
+                }
+            }
+            let work: Vec<u64> = self.inner_nodes.iter().map(|&n| reached[n]).collect();
+            self.fit_bounds = nanoindent_core::partition::balanced_cut(&work, size, |_| None);
+        }
+        let mine = self.fit_bounds[rank]..self.fit_bounds[rank + 1];
+        for &n in &self.inner_nodes[mine.clone()] {
+            self.fit_wanted[n] = true;
+        }
+        let wanted = &self.fit_wanted;
+        let reaches = |(w, count): &HatWeights| w[..*count].iter().any(|&(n, w)| w > 0.0 && wanted[n]);
+        self.fit_some.clear();
+        self.fit_some.extend((0..self.fit_atoms.len()).filter(|&a| reaches(&self.fit_weights[a])));
+        self.fit_v.resize(self.fit_atoms.len(), Vec2::ZERO);
+        if self.averaging {
+            let radius = self.neighbour_radius_a;
+            let avg = self.averager.average_some(&atoms.x, &self.step_v, &self.fit_atoms, radius, &self.fit_some);
+            for (&a, &u) in self.fit_some.iter().zip(avg) {
+                self.fit_v[a] = u;
+            }
+        } else {
+            for &a in &self.fit_some {
+                self.fit_v[a] = self.step_v[self.fit_atoms[a]];
+            }
+        }
+        let (x, v, m, w) = (&self.fit_x, &self.fit_v, &self.fit_m, &self.fit_weights);
+        let fitted = self.fit_some.iter().map(|&a| (x[a], v[a], m[a], &w[a]));
+        let nodes = fit_nodes(g, fitted, |n| wanted[n], &mut self.scratch);
+        self.node_v.resize(g.node_count(), Vec2::ZERO);
+        for &n in &self.inner_nodes[mine.clone()] {
+            self.node_v[n] = Vec2::ZERO;
+        }
+        for &(n, u) in &nodes {
+            self.node_v[n] = u;
+        }
+        let g = &mut self.solver.grid;
+        if let Some(comm) = &self.comm {
+            // (each rank's nodes in order, so the whole in the order of `inner_nodes`)
+            let node_v = &self.node_v;
+            self.fit_send.clear();
+            self.fit_send.extend(self.inner_nodes[mine].iter().flat_map(|&n| node_v[n].to_array()));
+            let counts: Vec<usize> = self.fit_bounds.windows(2).map(|b| 2 * (b[1] - b[0])).collect();
+            self.fit_all.resize(2 * self.inner_nodes.len(), 0.0);
+            comm.all_gather(&self.fit_send, &counts, &mut self.fit_all);
+            for (&n, u) in self.inner_nodes.iter().zip(self.fit_all.chunks_exact(2)) {
+                g.fixed_velocity[n] = Vec2::new(u[0], u[1]);
+            }
+        } else {
+            for &n in &self.inner_nodes {
+                g.fixed_velocity[n] = self.node_v[n];
+            }
+        }
+    }
+
+    /// Shares the work of the continuum side among the processes of `comm` from here on: the
+    /// fit of the inner zone's nodes always, and the continuum itself ([`Solver::share_among`])
+    /// if it can; false (each process runs all of the continuum) with discrete dislocations,
     /// whose fields read the whole continuum.
     pub fn share_continuum(&mut self, comm: std::sync::Arc<dyn nanoindent_core::comm::Comm>) -> bool {
+        self.fit_bounds.clear();
+        self.comm = (comm.size() > 1).then(|| comm.clone());
         self.dd.is_none() && self.solver.share_among(comm)
     }
 
@@ -1053,6 +1143,45 @@ mod tests {
         // what still moves is the last of the 0 K relaxation (forces below 1e-4 eV/Å)
         assert!(moved < 1e-2, "an atom moved {moved} Å");
         assert!(vmax < 1e-3, "a material point moves at {vmax} Å/ps");
+    }
+
+    /// The inner nodes' velocities fitted from thermal atom velocities on a small model, by the
+    /// process of `comm` (none: one process), and the number of fit atoms that process averaged.
+    fn inner_fit(comm: Option<std::sync::Arc<dyn nanoindent_core::comm::Comm>>) -> (Vec<Vec2>, usize) {
+        let mut model = small_relaxed_to("[run]\nduration_ps = 1.0\n", 1.0);
+        let mut rng = Stream::new(5, 0);
+        for v in model.sys.atoms.v.iter_mut() {
+            *v = Vec2::from(rng.normal_pair()) * 0.5;
+        }
+        let c = model.coupling.as_mut().unwrap();
+        c.step_v.clone_from(&model.sys.atoms.v);
+        c.comm = comm;
+        c.fit_inner_nodes(&model.sys.atoms);
+        (c.inner_nodes.iter().map(|&n| c.solver.grid.fixed_velocity[n]).collect(), c.fit_some.len())
+    }
+
+    #[test]
+    fn processes_that_split_the_inner_zone_fit_give_the_bits_of_one() {
+        let (serial, all) = inner_fit(None);
+        assert!(serial.iter().filter(|v| v.length() > 1e-3).count() > serial.len() / 2, "a fit of noise");
+        for size in [2, 3] {
+            let results: Vec<(Vec<Vec2>, usize)> = std::thread::scope(|s| {
+                let members: Vec<_> = nanoindent_core::comm::ThreadGroup::new(size)
+                    .into_iter()
+                    .map(|g| s.spawn(move || inner_fit(Some(std::sync::Arc::new(g)))))
+                    .collect();
+                members.into_iter().map(|m| m.join().unwrap()).collect()
+            });
+            for (rank, (fit, averaged)) in results.iter().enumerate() {
+                let same = fit
+                    .iter()
+                    .zip(&serial)
+                    .all(|(a, b)| a.to_array().map(f64::to_bits) == b.to_array().map(f64::to_bits));
+                assert!(same, "{size} processes, rank {rank}: other bits");
+                // each averaged the atoms near its own nodes alone
+                assert!(*averaged < all * 3 / (size + 1), "{size} processes, rank {rank}: {averaged} of {all} atoms");
+            }
+        }
     }
 
     #[test]

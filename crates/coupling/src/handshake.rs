@@ -85,6 +85,10 @@ struct Moments {
     dv: [Vec2; 2],
 }
 
+/// The grid functions at a position: up to eight (node, N_i(x)) pairs and their number
+/// ([`Grid::hat_weights`]).
+pub type HatWeights = ([(usize, f64); 8], usize);
+
 /// Nodal velocities from the atoms `select` (positions `x`, velocities `v`, masses `m`): for
 /// every free node that an atom's grid functions reach, the value at the node of the linear
 /// field fitted to those atoms' velocities by least squares with weights N_i(x_a) m_a; where the
@@ -98,6 +102,22 @@ pub fn atoms_to_nodes(
     select: &[usize],
     scratch: &mut Vec<usize>,
 ) -> Vec<(usize, Vec2)> {
+    // (the weights in parallel, the sums in the order of `select`)
+    let stencils: Vec<HatWeights> = select.par_iter().with_min_len(256).map(|&a| grid.hat_weights(x[a])).collect();
+    let atoms = select.iter().zip(&stencils).map(|(&a, w)| (x[a], v[a], m[a], w));
+    fit_nodes(grid, atoms, |_| true, scratch)
+}
+
+/// As [`atoms_to_nodes`], for the nodes `wanted` accepts alone, from atoms given as (position,
+/// velocity, mass, grid functions there) in the order of their sums. A node's value depends
+/// only on the atoms whose grid functions reach it, in their order: the atoms that reach none
+/// of the wanted nodes may be left out without changing a bit.
+pub fn fit_nodes<'a>(
+    grid: &Grid,
+    atoms: impl Iterator<Item = (Vec2, Vec2, f64, &'a HatWeights)>,
+    wanted: impl Fn(usize) -> bool,
+    scratch: &mut Vec<usize>,
+) -> Vec<(usize, Vec2)> {
     // the nodes touched, in node order, each with its moments
     let mut touched: Vec<usize> = Vec::new();
     scratch.clear();
@@ -105,11 +125,9 @@ pub fn atoms_to_nodes(
     let mut moments: Vec<Moments> = Vec::new();
     // the touched nodes' positions, beside their moments (looked up once per node)
     let mut node_x: Vec<Vec2> = Vec::new();
-    // (the weights in parallel, the sums in the order of `select`)
-    let stencils: Vec<_> = select.par_iter().with_min_len(256).map(|&a| grid.hat_weights(x[a])).collect();
-    for (&a, (weights, count)) in select.iter().zip(stencils) {
-        for &(n, w) in &weights[..count] {
-            if w <= 0.0 {
+    for (xa, va, ma, (weights, count)) in atoms {
+        for &(n, w) in &weights[..*count] {
+            if w <= 0.0 || !wanted(n) {
                 continue;
             }
             if scratch[n] == usize::MAX {
@@ -120,16 +138,16 @@ pub fn atoms_to_nodes(
             }
             let slot = scratch[n];
             let mo = &mut moments[slot];
-            let wm = w * m[a];
-            let d = x[a] - node_x[slot];
+            let wm = w * ma;
+            let d = xa - node_x[slot];
             mo.w += wm;
             mo.d += d * wm;
             mo.dd[0] += wm * d.x * d.x;
             mo.dd[1] += wm * d.x * d.y;
             mo.dd[2] += wm * d.y * d.y;
-            mo.v += v[a] * wm;
-            mo.dv[0] += v[a] * (wm * d.x);
-            mo.dv[1] += v[a] * (wm * d.y);
+            mo.v += va * wm;
+            mo.dv[0] += va * (wm * d.x);
+            mo.dv[1] += va * (wm * d.y);
         }
     }
     touched.sort_unstable();
@@ -205,6 +223,24 @@ impl VelocityAverager {
     /// The velocities `v` of the atoms `select` (positions `x`) averaged over all atoms closer
     /// than `radius_a` (Å), in the order of `select`.
     pub fn average(&mut self, x: &[Vec2], v: &[Vec2], select: &[usize], radius_a: f64) -> &[Vec2] {
+        self.average_of(x, v, select, radius_a, None)
+    }
+
+    /// As [`VelocityAverager::average`], for the entries `some` of `select` alone (indices into
+    /// it, in the order wanted): the same bits as the full average gives them, with the search
+    /// kept for the whole of `select`.
+    pub fn average_some(&mut self, x: &[Vec2], v: &[Vec2], select: &[usize], radius_a: f64, some: &[usize]) -> &[Vec2] {
+        self.average_of(x, v, select, radius_a, Some(some))
+    }
+
+    fn average_of(
+        &mut self,
+        x: &[Vec2],
+        v: &[Vec2],
+        select: &[usize],
+        radius_a: f64,
+        some: Option<&[usize]>,
+    ) -> &[Vec2] {
         self.out.clear();
         if x.is_empty() {
             return &self.out;
@@ -252,27 +288,29 @@ impl VelocityAverager {
         }
         let (start, by_bin) = (&self.start, &self.by_bin);
         let r2 = radius_a * radius_a;
-        select
-            .par_iter()
-            .with_min_len(256)
-            .map(|&a| {
-                let b = bin(x[a]);
-                let (bx, by) = ((b % nx) as i64, (b / nx) as i64);
-                let (mut sum, mut count) = (Vec2::ZERO, 0.0);
-                for j in (by - 1).max(0)..=(by + 1).min(ny as i64 - 1) {
-                    for i in (bx - 1).max(0)..=(bx + 1).min(nx as i64 - 1) {
-                        let k = i as usize + nx * j as usize;
-                        for &o in &by_bin[start[k]..start[k + 1]] {
-                            if (x[o] - x[a]).length_squared() < r2 {
-                                sum += v[o];
-                                count += 1.0;
-                            }
+        let average = |a: usize| {
+            let b = bin(x[a]);
+            let (bx, by) = ((b % nx) as i64, (b / nx) as i64);
+            let (mut sum, mut count) = (Vec2::ZERO, 0.0);
+            for j in (by - 1).max(0)..=(by + 1).min(ny as i64 - 1) {
+                for i in (bx - 1).max(0)..=(bx + 1).min(nx as i64 - 1) {
+                    let k = i as usize + nx * j as usize;
+                    for &o in &by_bin[start[k]..start[k + 1]] {
+                        if (x[o] - x[a]).length_squared() < r2 {
+                            sum += v[o];
+                            count += 1.0;
                         }
                     }
                 }
-                sum / count
-            })
-            .collect_into_vec(&mut self.out);
+            }
+            sum / count
+        };
+        match some {
+            None => select.par_iter().with_min_len(256).map(|&a| average(a)).collect_into_vec(&mut self.out),
+            Some(some) => {
+                some.par_iter().with_min_len(256).map(|&k| average(select[k])).collect_into_vec(&mut self.out)
+            }
+        }
         &self.out
     }
 }

@@ -5,7 +5,7 @@
 use nanoindent_core::rng::Stream;
 use nanoindent_core::{Mat2, TriangularLattice, Vec2};
 use nanoindent_coupling::handshake::{
-    VelocityAverager, Zone, Zones, atoms_to_nodes, averaged_velocities, grid_to_point,
+    VelocityAverager, Zone, Zones, atoms_to_nodes, averaged_velocities, fit_nodes, grid_to_point,
 };
 use nanoindent_gimp::{Grid, GridShape, NodeKind};
 
@@ -149,4 +149,44 @@ fn the_kept_neighbour_search_gives_the_averages_bit_for_bit() {
     // the first call looked for the candidates, the small steps kept them, and the large ones
     // made it look again
     assert!(averager.searches() > 1 && averager.searches() <= 21, "{} searches", averager.searches());
+}
+
+#[test]
+fn a_fit_of_some_nodes_from_the_atoms_that_reach_them_gives_their_bits_of_the_whole_fit() {
+    // thermal velocities on a rotated crystal over a grid with a level interface; every third
+    // node wanted, and only the atoms that reach one of them given (so some averages are left
+    // out too)
+    let base = GridShape { origin: Vec2::new(-8.0, -8.0), h: 2.0 * R0, nx: 30, ny: 26, periodic: [false; 2] };
+    let at = |i: f64, j: f64| base.origin + Vec2::new(i, j) * base.h;
+    let grid = Grid::refined(base, &[(at(8.0, 6.0), at(18.0, 16.0))]).unwrap();
+    let x = crystal(0.4, Mat2::IDENTITY);
+    let mut rng = Stream::new(11, 2);
+    let v: Vec<Vec2> = (0..x.len()).map(|_| Vec2::from(rng.normal_pair())).collect();
+    let m = vec![63.546; x.len()];
+    let select: Vec<usize> = (0..x.len()).filter(|k| k % 5 != 0).collect();
+    let mut averager = VelocityAverager::default();
+    let avg_all = averager.average(&x, &v, &select, 1.2 * R0).to_vec();
+    let all_x: Vec<Vec2> = select.iter().map(|&a| x[a]).collect();
+    let order: Vec<usize> = (0..select.len()).collect();
+    let mut scratch = Vec::new();
+    let whole = atoms_to_nodes(&grid, &all_x, &avg_all, &m, &order, &mut scratch);
+    let wanted = |n: usize| n.is_multiple_of(3);
+    let weights: Vec<_> = all_x.iter().map(|&p| grid.hat_weights(p)).collect();
+    let some: Vec<usize> = (0..select.len())
+        .filter(|&k| weights[k].0[..weights[k].1].iter().any(|&(n, w)| w > 0.0 && wanted(n)))
+        .collect();
+    assert!(some.len() < select.len() && some.len() > select.len() / 2, "{} of {}", some.len(), select.len());
+    let avg_some = averager.average_some(&x, &v, &select, 1.2 * R0, &some).to_vec();
+    for (&k, u) in some.iter().zip(&avg_some) {
+        assert_eq!(u.to_array().map(f64::to_bits), avg_all[k].to_array().map(f64::to_bits), "average of atom {k}");
+    }
+    let atoms = some.iter().zip(&avg_some).map(|(&k, &u)| (all_x[k], u, m[k], &weights[k]));
+    let part = fit_nodes(&grid, atoms, wanted, &mut scratch);
+    let expected: Vec<(usize, Vec2)> = whole.iter().copied().filter(|&(n, _)| wanted(n)).collect();
+    assert!(expected.len() > 100, "{} nodes", expected.len());
+    assert_eq!(part.len(), expected.len());
+    for ((n, u), (n0, u0)) in part.iter().zip(&expected) {
+        assert_eq!(n, n0);
+        assert_eq!(u.to_array().map(f64::to_bits), u0.to_array().map(f64::to_bits), "node {n}");
+    }
 }

@@ -11,10 +11,12 @@
 //! order on its owner. The levels too short to cut, and the interface points that reach them,
 //! run on every process.
 //!
-//! After each nodal phase the owners hand the nodes the others read to them: the rows the other
-//! processes' points reach into, every node within reach of the places where interface points
-//! can be that several processes compute (a set fixed by the grid and the cut), and the nodes
-//! that readers outside the solver name (`read_nodes`). A point's state is current only on the
+//! After each nodal phase the owners hand the nodes the others' points read to them: the rows
+//! the other processes' points reach into, and every node within reach of the places where
+//! interface points can be that several processes compute (a set fixed by the grid and the cut).
+//! The other nodes that readers outside the solver name (`read_nodes`) get only their velocity
+//! at the end of the step, which their owner computes, with the second of those exchanges.
+//! A point's state is current only on the
 //! processes that compute it; when it moves to where a process computes it that did not, the
 //! process that holds its state for its old place (the owner of its stripe, or the first rank
 //! of its range) hands it over.
@@ -79,11 +81,19 @@ pub struct ContinuumShare {
     /// in the next.
     pub(crate) place: Vec<u32>,
     pub(crate) next_place: Vec<u32>,
-    /// The nodes whose values a reader outside the solver needs on every process after each
+    /// The nodes whose velocities a reader outside the solver needs on every process after each
     /// step (the nodes a coupled model's driven atoms read): one flag per node, or empty.
-    pub read_nodes: Vec<bool>,
-    /// Per rank, the nodes it hands over after each nodal phase of this step, in increasing order.
+    read_nodes: Vec<bool>,
+    /// Per rank, in increasing order: the nodes it hands over after each nodal phase (those
+    /// others' points read), and the other `read_nodes` it owns, whose velocities alone it
+    /// hands over after the step; whether they are made for the present flags.
     lists: Vec<Vec<u32>>,
+    read_lists: Vec<Vec<u32>>,
+    lists_made: bool,
+    /// The velocities of others' `read_lists` nodes at the end of this step, Å/ps, and whether
+    /// the last gather sent them.
+    read_velocities: Vec<(u32, nanoindent_core::Vec2)>,
+    read_sent: bool,
     /// The points this process hands over after this step.
     pub(crate) handing: Vec<u32>,
     send: Vec<f64>,
@@ -210,6 +220,10 @@ impl ContinuumShare {
             next_place: vec![EVERYWHERE; points],
             read_nodes: Vec::new(),
             lists: vec![Vec::new(); size],
+            read_lists: vec![Vec::new(); size],
+            lists_made: false,
+            read_velocities: Vec::new(),
+            read_sent: false,
             handing: Vec::new(),
             send: Vec::new(),
             recv: Vec::new(),
@@ -231,6 +245,19 @@ impl ContinuumShare {
         for ((h, &q), &n) in self.halo.iter_mut().zip(&self.node_owner).zip(nodes) {
             *h |= n && q != u32::MAX;
         }
+        self.lists_made = false;
+    }
+
+    /// The nodes whose velocities a reader outside the solver needs on every process after
+    /// each step: one flag per node, or empty.
+    pub fn read_nodes(&self) -> &[bool] {
+        &self.read_nodes
+    }
+
+    /// The flags of [`ContinuumShare::read_nodes`], to change.
+    pub fn read_nodes_mut(&mut self) -> &mut Vec<bool> {
+        self.lists_made = false;
+        &mut self.read_nodes
     }
 
     /// True if one rank alone computes the points of `place`.
@@ -310,58 +337,105 @@ impl ContinuumShare {
         }
     }
 
-    /// Sets the nodes handed over after the nodal phases of this step: those others may read
-    /// (`halo`) and `read_nodes`.
+    /// Makes the lists of the nodes handed over, if the flags have changed: those others'
+    /// points may read (`halo`), and the other `read_nodes`.
     pub(crate) fn prepare_lists(&mut self) {
-        for l in &mut self.lists {
+        if self.lists_made {
+            return;
+        }
+        for l in self.lists.iter_mut().chain(&mut self.read_lists) {
             l.clear();
         }
         let read = |n: usize| self.read_nodes.get(n).copied().unwrap_or(false);
         for (n, (&need, &q)) in self.halo.iter().zip(&self.node_owner).enumerate() {
-            if (need || read(n)) && q != u32::MAX {
+            if q == u32::MAX {
+                continue;
+            }
+            if need {
                 self.lists[q as usize].push(n as u32);
+            } else if read(n) {
+                self.read_lists[q as usize].push(n as u32);
             }
         }
+        self.lists_made = true;
     }
 
     /// Hands the values of the listed nodes from their owners to all, first half: `pack(n, out)`
     /// appends node n's `width` numbers; `extra` (the same length on every process) follows
     /// each process's part. [`ContinuumShare::scatter_nodes`] takes them.
     pub(crate) fn gather_nodes(&mut self, width: usize, extra: &[f64], pack: impl Fn(usize, &mut Vec<f64>)) {
+        self.gather_nodes_and_read(width, extra, pack, |_| nanoindent_core::Vec2::ZERO, false);
+    }
+
+    /// As [`ContinuumShare::gather_nodes`], with the velocities (`velocity(n)`, of the owner's
+    /// nodes) of the read nodes that no other process's points read if `read`;
+    /// [`ContinuumShare::scatter_nodes`] keeps those for
+    /// [`ContinuumShare::read_velocities`].
+    pub(crate) fn gather_nodes_and_read(
+        &mut self,
+        width: usize,
+        extra: &[f64],
+        pack: impl Fn(usize, &mut Vec<f64>),
+        velocity: impl Fn(usize) -> nanoindent_core::Vec2,
+        read: bool,
+    ) {
         self.send.clear();
         for &n in &self.lists[self.rank] {
             pack(n as usize, &mut self.send);
         }
+        if read {
+            for &n in &self.read_lists[self.rank] {
+                self.send.extend(velocity(n as usize).to_array());
+            }
+        }
         self.send.extend_from_slice(extra);
-        for (c, l) in self.counts.iter_mut().zip(&self.lists) {
-            *c = l.len() * width + extra.len();
+        for (c, (l, rl)) in self.counts.iter_mut().zip(self.lists.iter().zip(&self.read_lists)) {
+            *c = l.len() * width + if read { 2 * rl.len() } else { 0 } + extra.len();
         }
         self.recv.resize(self.counts.iter().sum(), 0.0);
         self.comm.all_gather(&self.send, &self.counts, &mut self.recv);
+        self.read_sent = read;
     }
 
     /// The second half of [`ContinuumShare::gather_nodes`]: `unpack(n, values)` takes the
     /// numbers of each node another process sent; returns every rank's `extra` (`extra_len`
     /// each), in rank order.
     pub(crate) fn scatter_nodes(
-        &self,
+        &mut self,
         width: usize,
         extra_len: usize,
         mut unpack: impl FnMut(usize, &[f64]),
     ) -> Vec<f64> {
         let mut extras = Vec::with_capacity(self.size * extra_len);
         let mut at = 0;
-        for (r, l) in self.lists.iter().enumerate() {
+        self.read_velocities.clear();
+        for (r, (l, rl)) in self.lists.iter().zip(&self.read_lists).enumerate() {
             for &n in l {
                 if r != self.rank {
                     unpack(n as usize, &self.recv[at..at + width]);
                 }
                 at += width;
             }
+            if self.read_sent {
+                for &n in rl {
+                    if r != self.rank {
+                        let v = &self.recv[at..at + 2];
+                        self.read_velocities.push((n, nanoindent_core::Vec2::new(v[0], v[1])));
+                    }
+                    at += 2;
+                }
+            }
             extras.extend_from_slice(&self.recv[at..at + extra_len]);
             at += extra_len;
         }
         extras
+    }
+
+    /// The velocities (Å/ps) of the read nodes of other processes that no point of this one
+    /// reads, as the last [`ContinuumShare::scatter_nodes`] after
+    /// [`ContinuumShare::gather_nodes_and_read`] received them.
+    pub fn read_velocities(&self) -> &[(u32, nanoindent_core::Vec2)] {
+        &self.read_velocities
     }
 
     /// The largest of `values` (one per node) over the nodes this process computes exactly:

@@ -771,15 +771,20 @@ impl Solver {
             .with_min_len(NODE_CHUNK)
             .zip(grid.mass.par_iter().zip(grid.momentum.par_iter()))
             .zip(grid.fixed.par_iter().zip(grid.fixed_velocity.par_iter()))
-            .for_each(|((v, (&m, p)), (&fixed, &vf))| {
-                *v = if fixed {
-                    vf
-                } else if m > cutoff {
-                    *p / m
-                } else {
-                    Vec2::ZERO
-                };
-            });
+            .for_each(|((v, (&m, p)), (&fixed, &vf))| *v = Self::node_velocity(fixed, vf, m, *p, cutoff));
+    }
+
+    /// A node's velocity (Å/ps): `prescribed` if `fixed`, else momentum `p` over mass `m`, at
+    /// rest at a mass not over `cutoff`.
+    #[inline]
+    fn node_velocity(fixed: bool, prescribed: Vec2, m: f64, p: Vec2, cutoff: f64) -> Vec2 {
+        if fixed {
+            prescribed
+        } else if m > cutoff {
+            p / m
+        } else {
+            Vec2::ZERO
+        }
     }
 
     /// Nodal forces: internal f_i = −Σ_p A_p σ_p·∇S_ip plus the prescribed external point forces
@@ -988,6 +993,12 @@ impl Solver {
             Scheme::Musl => {
                 let counts = self.share.is_some().then(|| self.exchange_momenta());
                 self.nodal_velocities();
+                if let Some(share) = &self.share {
+                    // (the read nodes no point of this process reads: their owners' velocities)
+                    for &(n, v) in share.read_velocities() {
+                        self.grid.velocity[n as usize] = v;
+                    }
+                }
                 self.update_stress(dt, true);
                 if let Some(counts) = counts {
                     self.hand_over_points(&counts);
@@ -998,8 +1009,9 @@ impl Solver {
     }
 
     /// With a share, after the points have moved: their places in the next step, the points to
-    /// hand over, and the re-mapped momenta of the nodes others read from their owners; returns
-    /// every rank's number of points to hand over.
+    /// hand over, and from their owners the re-mapped momenta of the nodes others' points read
+    /// and the velocities of the other read nodes; returns every rank's number of points to hand
+    /// over.
     fn exchange_momenta(&mut self) -> Vec<usize> {
         let mut share = self.share.take().expect("a share");
         let pts = &self.points;
@@ -1013,8 +1025,11 @@ impl Solver {
                 }
             }
         }
-        let g = &mut self.grid;
-        share.gather_nodes(2, &[share.handing.len() as f64], |n, out| out.extend([g.momentum[n].x, g.momentum[n].y]));
+        let (g, cutoff) = (&mut self.grid, self.mass_cutoff);
+        let velocity =
+            |n: usize| Self::node_velocity(g.fixed[n], g.fixed_velocity[n], g.mass[n], g.momentum[n], cutoff);
+        let momentum = |n: usize, out: &mut Vec<f64>| out.extend(g.momentum[n].to_array());
+        share.gather_nodes_and_read(2, &[share.handing.len() as f64], momentum, velocity, true);
         let counts = share.scatter_nodes(2, 1, |n, d| g.momentum[n] = Vec2::new(d[0], d[1]));
         self.share = Some(share);
         counts.into_iter().map(|c| c as usize).collect()

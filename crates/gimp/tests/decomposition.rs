@@ -17,7 +17,13 @@ fn copper() -> LinearElastic {
 /// it, moving in a swirl of up to about 12 Å/ps, with a patch of prescribed nodes in the finest
 /// level.
 fn swirling_block() -> Solver {
-    let base = GridShape { origin: Vec2::new(-8.0, -8.0), h: 4.0, nx: 17, ny: 16, periodic: [false, false] };
+    block_with_rows_above(0)
+}
+
+/// The swirling block with `rows` more rows of coarsest cells of block and grid above it: a
+/// part of the block far from the finer levels.
+fn block_with_rows_above(rows: usize) -> Solver {
+    let base = GridShape { origin: Vec2::new(-8.0, -8.0), h: 4.0, nx: 17, ny: 16 + rows, periodic: [false, false] };
     let regions = [(Vec2::new(8.0, 8.0), Vec2::new(36.0, 48.0)), (Vec2::new(14.0, 16.0), Vec2::new(28.0, 44.0))];
     let mut grid = Grid::refined(base, &regions).unwrap();
     let patch = |x: Vec2| (18.0..=21.0).contains(&x.x) && (22.0..=25.0).contains(&x.y);
@@ -28,7 +34,8 @@ fn swirling_block() -> Solver {
             grid.fixed_velocity[n] = Vec2::new(1.5, -2.5);
         }
     }
-    let points = Points::fill_rectangle(Vec2::ZERO, Vec2::new(48.0, 40.0), 4.0, 2, copper().density);
+    let top = 40.0 + 4.0 * rows as f64;
+    let points = Points::fill_rectangle(Vec2::ZERO, Vec2::new(48.0, top), 4.0, 2, copper().density);
     let mut s = Solver::new(grid, points, copper());
     s.pic_nodes = pic;
     s.refine_points();
@@ -39,13 +46,14 @@ fn swirling_block() -> Solver {
     s
 }
 
-/// Every point's numbers, the grid velocities at `read` after each step, and the share of the
-/// points this process computed in the first step.
-type Outcome = (Vec<Vec<f64>>, Vec<Vec<Vec2>>, f64);
+/// Every point's numbers, the grid velocities at `read` after each step, the share of the
+/// points this process computed in the first step, and the most read nodes whose velocities
+/// alone it received in a step.
+type Outcome = (Vec<Vec<f64>>, Vec<Vec<Vec2>>, f64, usize);
 
-/// Nodes a reader outside the solver names: every 7th node.
-fn read_nodes(s: &Solver) -> Vec<u32> {
-    (0..s.grid.node_count() as u32).step_by(7).collect()
+/// Nodes a reader outside the solver names: every `k`th node.
+fn read_nodes(s: &Solver, k: usize) -> Vec<u32> {
+    (0..s.grid.node_count() as u32).step_by(k).collect()
 }
 
 /// `nodes` as one flag per node of `s`.
@@ -57,25 +65,28 @@ fn flags(s: &Solver, nodes: &[u32]) -> Vec<bool> {
     f
 }
 
-fn run(comm: Option<Arc<dyn Comm>>, steps: usize) -> Outcome {
-    let mut s = swirling_block();
+/// The block with `rows` more rows (`block_with_rows_above`) over `steps` steps, every `k`th
+/// node read.
+fn run(comm: Option<Arc<dyn Comm>>, steps: usize, rows: usize, k: usize) -> Outcome {
+    let mut s = block_with_rows_above(rows);
     if let Some(c) = comm {
         assert!(s.share_among(c), "the block can be shared");
     }
-    let read = read_nodes(&s);
+    let read = read_nodes(&s, k);
     let read_flags = flags(&s, &read);
     if let Some(share) = s.share.as_mut() {
-        share.read_nodes = read_flags;
+        *share.read_nodes_mut() = read_flags;
     }
     let dt = 0.4 * s.stable_dt();
     let mut velocities = Vec::new();
-    let mut computed = 1.0;
+    let (mut computed, mut velocity_only) = (1.0, 0);
     for k in 0..steps {
         s.step(dt);
-        if k == 0
-            && let Some(share) = &s.share
-        {
-            computed = share.computed_points() as f64 / s.points.len() as f64;
+        if let Some(share) = &s.share {
+            if k == 0 {
+                computed = share.computed_points() as f64 / s.points.len() as f64;
+            }
+            velocity_only = velocity_only.max(share.read_velocities().len());
         }
         velocities.push(read.iter().map(|&n| s.grid.velocity[n as usize]).collect());
         if k % 17 == 5 {
@@ -91,14 +102,14 @@ fn run(comm: Option<Arc<dyn Comm>>, steps: usize) -> Outcome {
             out
         })
         .collect();
-    (points, velocities, computed)
+    (points, velocities, computed, velocity_only)
 }
 
-fn on_processes(size: usize, steps: usize) -> Vec<Outcome> {
+fn on_processes(size: usize, steps: usize, rows: usize, k: usize) -> Vec<Outcome> {
     std::thread::scope(|sc| {
         let handles: Vec<_> = ThreadGroup::new(size)
             .into_iter()
-            .map(|c| sc.spawn(move || run(Some(Arc::new(c) as Arc<dyn Comm>), steps)))
+            .map(|c| sc.spawn(move || run(Some(Arc::new(c) as Arc<dyn Comm>), steps, rows, k)))
             .collect();
         handles.into_iter().map(|h| h.join().unwrap()).collect()
     })
@@ -107,14 +118,14 @@ fn on_processes(size: usize, steps: usize) -> Vec<Outcome> {
 #[test]
 fn two_three_and_four_processes_give_the_bits_of_one() {
     let steps = 250;
-    let serial = run(None, steps);
+    let serial = run(None, steps, 0, 7);
     let start = swirling_block();
     assert!(serial.0.len() > start.points.len(), "points must split on the way");
     let moved = serial.0.iter().zip(&start.points.x).map(|(p, x)| (Vec2::new(p[0], p[1]) - *x).length());
     let most = moved.fold(0.0, f64::max);
     assert!(most > 5.0, "points must cross stripes of four rows: {most} Å");
     for size in [2, 3, 4] {
-        for (rank, r) in on_processes(size, steps).iter().enumerate() {
+        for (rank, r) in on_processes(size, steps, 0, 7).iter().enumerate() {
             assert!(r.2 < 0.85, "{size} processes, rank {rank} computed {:.0} % of the points", 100.0 * r.2);
             assert_eq!(r.0.len(), serial.0.len(), "{size} processes, rank {rank}: number of points");
             for (p, (a, b)) in r.0.iter().zip(&serial.0).enumerate() {
@@ -124,6 +135,23 @@ fn two_three_and_four_processes_give_the_bits_of_one() {
                 assert!(a == b, "{size} processes, rank {rank}: grid velocities at the read nodes after step {k}");
             }
         }
+    }
+}
+
+#[test]
+fn read_nodes_that_no_other_process_reads_get_their_owners_velocities() {
+    // a taller block, whose upper part lies far from the finer levels and from the cut, every
+    // node read: the nodes of one process's points alone reach the other by their velocities
+    let (steps, rows) = (60, 14);
+    let serial = run(None, steps, rows, 1);
+    let parts = on_processes(2, steps, rows, 1);
+    let alone: Vec<usize> = parts.iter().map(|r| r.3).collect();
+    assert!(alone.iter().any(|&n| n > 50), "nodes handed by their velocities alone: {alone:?}");
+    for (rank, r) in parts.iter().enumerate() {
+        for (k, (a, b)) in r.1.iter().zip(&serial.1).enumerate() {
+            assert!(a == b, "rank {rank}: grid velocities at the read nodes after step {k}");
+        }
+        assert!(r.0 == serial.0, "rank {rank}: points");
     }
 }
 

@@ -567,8 +567,8 @@ pub fn run(a: RunArgs) -> Result<()> {
     let partial = comm.size() > 1 && crate::indent::may_step_partially(&model);
     model.sys.partial = partial;
     force_contact.log_loads = partial;
-    // and the processes share the continuum's points and nodes, each point's state held where
-    // it is computed until an output gathers them
+    // and the processes share the handshake's fit and the continuum's points and nodes, each
+    // point's state held where it is computed until an output gathers them
     let shared_continuum = comm.size() > 1 && model.coupling.as_mut().is_some_and(|c| c.share_continuum(comm.clone()));
     let gather_points = |model: &mut MdModel| {
         if shared_continuum && let Some(c) = model.coupling.as_mut() {
