@@ -16,10 +16,9 @@
 //! interface points can be that several processes compute (a set fixed by the grid and the cut).
 //! The other nodes that readers outside the solver name (`read_nodes`) get only their velocity
 //! at the end of the step, which their owner computes, with the second of those exchanges.
-//! A point's state is current only on the
-//! processes that compute it; when it moves to where a process computes it that did not, the
-//! process that holds its state for its old place (the owner of its stripe, or the first rank
-//! of its range) hands it over.
+//! A point's state is current only on the processes that compute it; when it moves to where a
+//! process computes it that did not, the process that holds its state for its old place (the
+//! owner of its stripe, or the first rank of its range) hands it over.
 
 use crate::grid::GridShape;
 use nanoindent_core::comm::Comm;
