@@ -363,11 +363,11 @@ impl ContinuumShare {
     /// appends node n's `width` numbers; `extra` (the same length on every process) follows
     /// each process's part. [`ContinuumShare::scatter_nodes`] takes them.
     pub(crate) fn gather_nodes(&mut self, width: usize, extra: &[f64], pack: impl Fn(usize, &mut Vec<f64>)) {
-        self.gather_nodes_and_read(width, extra, pack, |_| nanoindent_core::Vec2::ZERO, false);
+        self.gather_nodes_and_read(width, extra, pack, None);
     }
 
     /// As [`ContinuumShare::gather_nodes`], with the velocities (`velocity(n)`, of the owner's
-    /// nodes) of the read nodes that no other process's points read if `read`;
+    /// nodes) of the read nodes that no other process's points read if `velocity` is given;
     /// [`ContinuumShare::scatter_nodes`] keeps those for
     /// [`ContinuumShare::read_velocities`].
     pub(crate) fn gather_nodes_and_read(
@@ -375,14 +375,14 @@ impl ContinuumShare {
         width: usize,
         extra: &[f64],
         pack: impl Fn(usize, &mut Vec<f64>),
-        velocity: impl Fn(usize) -> nanoindent_core::Vec2,
-        read: bool,
+        velocity: Option<&dyn Fn(usize) -> nanoindent_core::Vec2>,
     ) {
         self.send.clear();
         for &n in &self.lists[self.rank] {
             pack(n as usize, &mut self.send);
         }
-        if read {
+        let read = velocity.is_some();
+        if let Some(velocity) = velocity {
             for &n in &self.read_lists[self.rank] {
                 self.send.extend(velocity(n as usize).to_array());
             }

@@ -1029,7 +1029,7 @@ impl Solver {
         let velocity =
             |n: usize| Self::node_velocity(g.fixed[n], g.fixed_velocity[n], g.mass[n], g.momentum[n], cutoff);
         let momentum = |n: usize, out: &mut Vec<f64>| out.extend(g.momentum[n].to_array());
-        share.gather_nodes_and_read(2, &[share.handing.len() as f64], momentum, velocity, true);
+        share.gather_nodes_and_read(2, &[share.handing.len() as f64], momentum, Some(&velocity));
         let counts = share.scatter_nodes(2, 1, |n, d| g.momentum[n] = Vec2::new(d[0], d[1]));
         self.share = Some(share);
         counts.into_iter().map(|c| c as usize).collect()
