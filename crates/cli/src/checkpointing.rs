@@ -1,5 +1,6 @@
-//! What makes a long run safe to stop: Ctrl-C asks the time loop to stop at the next step with a
-//! checkpoint, and `run --resume DIR` continues from the last checkpoint with the same numbers.
+//! What makes a long run safe to stop: Ctrl-C asks the time loop to stop at the next step (with
+//! several processes, the next one they agree on: [`stop_agreed`]) with a checkpoint, and
+//! `run --resume DIR` continues from the last checkpoint with the same numbers.
 
 use anyhow::{Context, Result, bail};
 use nanoindent_io::checkpoint::{self, Header};
@@ -29,6 +30,22 @@ pub fn catch_ctrl_c() {
 /// Whether Ctrl-C asked the run to stop.
 pub fn stop_requested() -> bool {
     STOP.load(Ordering::SeqCst)
+}
+
+/// Steps between the checks of [`stop_agreed`] with several processes.
+pub const STOP_CHECK_STEPS: u64 = 50;
+
+/// Whether the processes of `comm` stop at step `step` of their time loop: with one process
+/// whenever Ctrl-C asked it to; with several at the first multiple of [`STOP_CHECK_STEPS`]
+/// after any of them was asked (every process asks at the same steps). Asking the others at
+/// every step would make the processes wait for each other once more per step.
+pub fn stop_agreed(comm: &dyn nanoindent_core::comm::Comm, step: u64) -> bool {
+    stop_agreed_on(comm, step, stop_requested())
+}
+
+/// [`stop_agreed`] with this process's request `requested`.
+fn stop_agreed_on(comm: &dyn nanoindent_core::comm::Comm, step: u64, requested: bool) -> bool {
+    if comm.size() == 1 { requested } else { step.is_multiple_of(STOP_CHECK_STEPS) && comm.any(requested) }
 }
 
 /// The error a run ends with when Ctrl-C stopped it after a checkpoint (exit code 130).
@@ -113,4 +130,28 @@ pub fn check_belongs(dir: &Path, cfg: &crate::config::Config) -> Result<Header> 
         );
     }
     Ok(header)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nanoindent_core::comm::{Serial, ThreadGroup};
+
+    #[test]
+    fn processes_stop_together_at_the_next_check_after_any_of_them_is_asked() {
+        // one process: at once
+        assert!(stop_agreed_on(&Serial, 7, true) && !stop_agreed_on(&Serial, 50, false));
+        // three, the last one asked from step 3 on: all stop at the checks after it, none before
+        let stops: Vec<Vec<u64>> = std::thread::scope(|sc| {
+            let handles: Vec<_> = ThreadGroup::new(3)
+                .into_iter()
+                .enumerate()
+                .map(|(r, c)| {
+                    sc.spawn(move || (1..=120).filter(|&s| stop_agreed_on(&c, s, r == 2 && s >= 3)).collect::<Vec<_>>())
+                })
+                .collect();
+            handles.into_iter().map(|h| h.join().unwrap()).collect()
+        });
+        assert_eq!(stops, vec![vec![STOP_CHECK_STEPS, 2 * STOP_CHECK_STEPS]; 3]);
+    }
 }

@@ -213,6 +213,10 @@ pub struct Coupling {
     /// the first fit), and the processes.
     #[serde(skip)]
     fit_bounds: Vec<usize>,
+    /// The heights of this process's lowest and highest fitted node, Å (all heights with one
+    /// process, or where the grid wraps in y; made with `fit_bounds`).
+    #[serde(skip)]
+    fit_heights: (f64, f64),
     #[serde(skip)]
     comm: Option<std::sync::Arc<dyn nanoindent_core::comm::Comm>>,
     /// Atom positions at the last `window` continuum steps (oldest first), and the atoms' mean
@@ -415,6 +419,7 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
         fit_send: Vec::new(),
         fit_all: Vec::new(),
         fit_bounds: Vec::new(),
+        fit_heights: (f64::MIN, f64::MAX),
         comm: None,
         fit_m: vec![md.sys.atoms.mass_amu; n_fit],
         history: std::collections::VecDeque::new(),
@@ -596,11 +601,24 @@ impl Coupling {
         let offset = self.offset;
         self.fit_x.clear();
         self.fit_x.extend(self.fit_atoms.iter().map(|&k| atoms.x[k] + offset));
-        self.fit_x.par_iter().with_min_len(256).map(|&x| g.hat_weights(x)).collect_into_vec(&mut self.fit_weights);
         let (rank, size) = self.comm.as_ref().map_or((0, 1), |c| (c.rank(), c.size()));
+        let new_cut = self.fit_bounds.len() != size + 1;
+        // the grid functions of the atoms that may reach this process's nodes: those within
+        // two cells of their level from the nodes' heights (a cell's hats, a transitional
+        // node's share given to its coarser neighbours, reach no farther)
+        let (low, high) = if new_cut { (f64::MIN, f64::MAX) } else { self.fit_heights };
+        let may_reach = |x: Vec2| {
+            let h = g.levels[g.level_at(x)].shape.h;
+            x.y > low - 2.0 * h && x.y < high + 2.0 * h
+        };
+        self.fit_x
+            .par_iter()
+            .with_min_len(256)
+            .map(|&x| if may_reach(x) { g.hat_weights(x) } else { ([(0, 0.0); 8], 0) })
+            .collect_into_vec(&mut self.fit_weights);
         self.fit_wanted.clear();
         self.fit_wanted.resize(g.node_count(), false);
-        if self.fit_bounds.len() != size + 1 {
+        if new_cut {
             // (the cut from the atoms that reach each node, the same on every process)
             let mut reached = vec![0u64; g.node_count()];
             for (w, count) in &self.fit_weights {
@@ -610,6 +628,15 @@ impl Coupling {
             }
             let work: Vec<u64> = self.inner_nodes.iter().map(|&n| reached[n]).collect();
             self.fit_bounds = nanoindent_core::partition::balanced_cut(&work, size, |_| None);
+            let mine = &self.inner_nodes[self.fit_bounds[rank]..self.fit_bounds[rank + 1]];
+            let heights = mine.iter().map(|&n| g.node_position(n).y);
+            self.fit_heights = if mine.is_empty() {
+                (f64::MAX, f64::MIN)
+            } else if size == 1 || g.levels[0].shape.periodic[1] {
+                (f64::MIN, f64::MAX)
+            } else {
+                (heights.clone().fold(f64::MAX, f64::min), heights.fold(f64::MIN, f64::max))
+            };
         }
         let mine = self.fit_bounds[rank]..self.fit_bounds[rank + 1];
         for &n in &self.inner_nodes[mine.clone()] {
@@ -1156,6 +1183,11 @@ mod tests {
         let c = model.coupling.as_mut().unwrap();
         c.step_v.clone_from(&model.sys.atoms.v);
         c.comm = comm;
+        // (the first fit cuts the nodes among the processes, the second one uses the cut)
+        c.fit_inner_nodes(&model.sys.atoms);
+        for &n in &c.inner_nodes {
+            c.solver.grid.fixed_velocity[n] = Vec2::splat(f64::NAN);
+        }
         c.fit_inner_nodes(&model.sys.atoms);
         (c.inner_nodes.iter().map(|&n| c.solver.grid.fixed_velocity[n]).collect(), c.fit_some.len())
     }

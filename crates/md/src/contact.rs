@@ -11,6 +11,7 @@
 //! Both return the force on the indenter, −Σ F (eV/Å); its y component is the load.
 
 use crate::atoms::Atoms;
+use crate::parallel::SharedMut;
 use crate::system::AtomScope;
 use nanoindent_core::comm::Comm;
 use nanoindent_core::units::{FORCE_OVER_MASS_TO_A_PER_PS2, MVV_TO_EV};
@@ -131,46 +132,73 @@ impl ForceContact {
         let accel = FORCE_OVER_MASS_TO_A_PER_PS2 / m;
         let to_force = 2.0 * m * MVV_TO_EV / (dt_ps * dt_ps);
         let partial = !scope.is_all();
-        let parts: Vec<(Vec2, Vec<(u32, Vec2)>)> = atoms
-            .f
-            .par_chunks_mut(CHUNK)
-            .zip(self.force.par_chunks_mut(CHUNK))
-            .zip(atoms.x.par_chunks(CHUNK))
-            .zip(atoms.v.par_chunks(CHUNK))
-            .zip(atoms.fixed.par_chunks(CHUNK))
-            .enumerate()
-            .map(|(c, ((((f, fc), x), v), fixed))| {
-                let mut on_indenter = Vec2::ZERO;
-                let mut own = Vec::new();
-                for (k, ((((f, fc), x), v), &fixed)) in f.iter_mut().zip(fc).zip(x).zip(v).zip(fixed).enumerate() {
-                    let i = c * CHUNK + k;
-                    if partial && !scope.keeps(i) {
-                        continue;
-                    }
-                    // interatomic force alone: take off last step's contact force
-                    *f -= *fc;
-                    *fc = Vec2::ZERO;
-                    if fixed {
-                        continue;
-                    }
-                    let predicted = *x + *v * dt_ps + *f * (0.5 * dt_ps * dt_ps * accel);
-                    if predicted.y < tip_end.y {
-                        continue;
-                    }
-                    if let Some((d, normal)) = shape.penetration(tip_end, predicted) {
-                        *fc = normal * (to_force * d);
-                        *f += *fc;
-                        if !partial || scope.owns(i) {
-                            on_indenter -= *fc;
-                            if partial {
-                                own.push((i as u32, *fc));
-                            }
+        // one atom: its contact force for this step, put in `f`; the force on the indenter
+        // from it (if it touches and is counted here)
+        let touch = |i: usize, f: &mut Vec2, fc: &mut Vec2, x: Vec2, v: Vec2, fixed: bool| {
+            // interatomic force alone: take off last step's contact force (most atoms had none:
+            // subtracting +0 changes no bit, so that is skipped)
+            if (fc.x.to_bits() | fc.y.to_bits()) != 0 {
+                *f -= *fc;
+                *fc = Vec2::ZERO;
+            }
+            if fixed {
+                return None;
+            }
+            let predicted = x + v * dt_ps + *f * (0.5 * dt_ps * dt_ps * accel);
+            if predicted.y < tip_end.y {
+                return None;
+            }
+            let (d, normal) = shape.penetration(tip_end, predicted)?;
+            *fc = normal * (to_force * d);
+            *f += *fc;
+            (!partial || scope.owns(i)).then_some(*fc)
+        };
+        // chunk by chunk, each chunk's atoms in order (the sum of the load is the same bits
+        // however many atoms a process keeps)
+        let parts: Vec<(Vec2, Vec<(u32, Vec2)>)> = match scope.kept_atoms() {
+            None => atoms
+                .f
+                .par_chunks_mut(CHUNK)
+                .zip(self.force.par_chunks_mut(CHUNK))
+                .zip(atoms.x.par_chunks(CHUNK))
+                .zip(atoms.v.par_chunks(CHUNK))
+                .zip(atoms.fixed.par_chunks(CHUNK))
+                .enumerate()
+                .map(|(c, ((((f, fc), x), v), fixed))| {
+                    let mut on_indenter = Vec2::ZERO;
+                    for (k, ((((f, fc), x), v), &fixed)) in f.iter_mut().zip(fc).zip(x).zip(v).zip(fixed).enumerate() {
+                        if let Some(fc) = touch(c * CHUNK + k, f, fc, *x, *v, fixed) {
+                            on_indenter -= fc;
                         }
                     }
-                }
-                (on_indenter, own)
-            })
-            .collect();
+                    (on_indenter, Vec::new())
+                })
+                .collect(),
+            Some(kept) => {
+                let (fs, fcs) = (SharedMut::new(&mut atoms.f), SharedMut::new(&mut self.force));
+                let (x, v, fixed) = (&atoms.x, &atoms.v, &atoms.fixed);
+                (0..atoms.x.len().div_ceil(CHUNK))
+                    .into_par_iter()
+                    .map(|c| {
+                        let (a, b) = (
+                            kept.partition_point(|&i| (i as usize) < c * CHUNK),
+                            kept.partition_point(|&i| (i as usize) < (c + 1) * CHUNK),
+                        );
+                        let (mut on_indenter, mut own) = (Vec2::ZERO, Vec::new());
+                        for &i in &kept[a..b] {
+                            let i = i as usize;
+                            // SAFETY: the kept atoms are distinct and each chunk's are its own.
+                            let (f, fc) = unsafe { (fs.get(i), fcs.get(i)) };
+                            if let Some(fc) = touch(i, f, fc, x[i], v[i], fixed[i]) {
+                                on_indenter -= fc;
+                                own.push((i as u32, fc));
+                            }
+                        }
+                        (on_indenter, own)
+                    })
+                    .collect()
+            }
+        };
         if partial {
             let start = self.pending.len();
             for (_, own) in &parts {
@@ -200,11 +228,15 @@ impl ForceContact {
 
     /// As [`ForceContact::post_force`] for the atoms `scope` keeps.
     pub fn post_force_in(&self, atoms: &mut Atoms, scope: &AtomScope) {
-        let all = scope.is_all();
-        atoms.f.par_iter_mut().with_min_len(CHUNK).zip(self.force.par_iter()).enumerate().for_each(|(i, (f, fc))| {
-            if all || scope.keeps(i) {
-                *f += *fc
-            }
+        let Some(kept) = scope.kept_atoms() else {
+            atoms.f.par_iter_mut().with_min_len(CHUNK).zip(self.force.par_iter()).for_each(|(f, fc)| *f += *fc);
+            return;
+        };
+        let (fs, fc) = (SharedMut::new(&mut atoms.f), &self.force);
+        kept.par_iter().with_min_len(CHUNK).for_each(|&i| {
+            let i = i as usize;
+            // SAFETY: the kept atoms are distinct, each written by one thread.
+            unsafe { *fs.get(i) += fc[i] };
         });
     }
 

@@ -3,6 +3,7 @@
 //! v(t+½Δt) = v(t) + ½Δt f(t)/m;  x(t+Δt) = x(t) + Δt v(t+½Δt);  [forces];  v(t+Δt) = v(t+½Δt) + ½Δt f(t+Δt)/m.
 
 use crate::atoms::Atoms;
+use crate::parallel::SharedMut;
 use nanoindent_core::Vec2;
 use nanoindent_core::units::{BOLTZMANN_EV_PER_K, FORCE_OVER_MASS_TO_A_PER_PS2, MVV_TO_EV};
 use rayon::prelude::*;
@@ -17,57 +18,70 @@ pub fn initial_integrate(atoms: &mut Atoms, dt_ps: f64) {
 /// As [`initial_integrate`], and also returns the largest squared displacement (Å²) of any atom
 /// from `reference` (positions at the last neighbour-list build; empty: not tracked, returns 0).
 pub fn initial_integrate_tracking(atoms: &mut Atoms, dt_ps: f64, reference: &[Vec2]) -> f64 {
-    initial_integrate_kept(atoms, dt_ps, reference, &[])
+    initial_integrate_kept(atoms, dt_ps, reference, None)
 }
 
-/// As [`initial_integrate_tracking`] for the atoms `kept` marks only (empty: all of them); the
-/// others neither move nor count in the displacement.
-pub fn initial_integrate_kept(atoms: &mut Atoms, dt_ps: f64, reference: &[Vec2], kept: &[bool]) -> f64 {
+/// As [`initial_integrate_tracking`] for the atoms `kept` lists only (distinct indices; none:
+/// all of them); the others neither move nor count in the displacement.
+pub fn initial_integrate_kept(atoms: &mut Atoms, dt_ps: f64, reference: &[Vec2], kept: Option<&[u32]>) -> f64 {
     let h = 0.5 * dt_ps * FORCE_OVER_MASS_TO_A_PER_PS2 / atoms.mass_amu;
     let track = reference.len() == atoms.x.len();
-    let all = kept.is_empty();
-    atoms
-        .x
-        .par_iter_mut()
+    let step = |x: &mut Vec2, v: &mut Vec2, f: Vec2, fixed: bool, k: usize| {
+        if !fixed {
+            *v += f * h;
+            *x += *v * dt_ps;
+        }
+        if track { (*x - reference[k]).length_squared() } else { 0.0 }
+    };
+    let Some(kept) = kept else {
+        return atoms
+            .x
+            .par_iter_mut()
+            .with_min_len(MIN_LEN)
+            .zip(atoms.v.par_iter_mut())
+            .zip(atoms.f.par_iter())
+            .zip(atoms.fixed.par_iter())
+            .enumerate()
+            .map(|(k, (((x, v), f), &fixed))| step(x, v, *f, fixed, k))
+            .reduce(|| 0.0, f64::max);
+    };
+    let (xs, vs, f, fixed) = (SharedMut::new(&mut atoms.x), SharedMut::new(&mut atoms.v), &atoms.f, &atoms.fixed);
+    kept.par_iter()
         .with_min_len(MIN_LEN)
-        .zip(atoms.v.par_iter_mut())
-        .zip(atoms.f.par_iter())
-        .zip(atoms.fixed.par_iter())
-        .enumerate()
-        .map(|(k, (((x, v), f), &fixed))| {
-            if !all && !kept[k] {
-                return 0.0;
-            }
-            if !fixed {
-                *v += *f * h;
-                *x += *v * dt_ps;
-            }
-            if track { (*x - reference[k]).length_squared() } else { 0.0 }
+        .map(|&k| {
+            let k = k as usize;
+            // SAFETY: the kept atoms are distinct, each moved by one thread.
+            unsafe { step(xs.get(k), vs.get(k), f[k], fixed[k], k) }
         })
         .reduce(|| 0.0, f64::max)
 }
 
 /// Second half: half-kick of the mobile atoms with the new forces.
 pub fn final_integrate(atoms: &mut Atoms, dt_ps: f64) {
-    final_integrate_kept(atoms, dt_ps, &[]);
+    final_integrate_kept(atoms, dt_ps, None);
 }
 
-/// As [`final_integrate`] for the atoms `kept` marks only (empty: all of them).
-pub fn final_integrate_kept(atoms: &mut Atoms, dt_ps: f64, kept: &[bool]) {
+/// As [`final_integrate`] for the atoms `kept` lists only (distinct indices; none: all of them).
+pub fn final_integrate_kept(atoms: &mut Atoms, dt_ps: f64, kept: Option<&[u32]>) {
     let h = 0.5 * dt_ps * FORCE_OVER_MASS_TO_A_PER_PS2 / atoms.mass_amu;
-    let all = kept.is_empty();
-    atoms
-        .v
-        .par_iter_mut()
-        .with_min_len(MIN_LEN)
-        .zip(atoms.f.par_iter())
-        .zip(atoms.fixed.par_iter())
-        .enumerate()
-        .for_each(|(k, ((v, f), &fixed))| {
-            if !fixed && (all || kept[k]) {
-                *v += *f * h;
-            }
-        });
+    let Some(kept) = kept else {
+        atoms.v.par_iter_mut().with_min_len(MIN_LEN).zip(atoms.f.par_iter()).zip(atoms.fixed.par_iter()).for_each(
+            |((v, f), &fixed)| {
+                if !fixed {
+                    *v += *f * h;
+                }
+            },
+        );
+        return;
+    };
+    let (vs, f, fixed) = (SharedMut::new(&mut atoms.v), &atoms.f, &atoms.fixed);
+    kept.par_iter().with_min_len(MIN_LEN).for_each(|&k| {
+        let k = k as usize;
+        if !fixed[k] {
+            // SAFETY: the kept atoms are distinct, each kicked by one thread.
+            unsafe { *vs.get(k) += f[k] * h };
+        }
+    });
 }
 
 /// Kinetic energy of the mobile atoms, eV.

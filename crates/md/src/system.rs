@@ -77,18 +77,21 @@ pub struct AtomScope {
     kept: Vec<bool>,
     /// Per atom: one of this process's own atoms (every atom is the own atom of one process).
     own: Vec<bool>,
+    /// The kept atoms, in increasing index.
+    kept_list: Vec<u32>,
     /// The list build and atom count the masks were made for.
     made_for: (u64, usize),
 }
 
 impl AtomScope {
     /// Every atom, each its own (one process, or full steps).
-    pub const ALL: AtomScope = AtomScope { kept: Vec::new(), own: Vec::new(), made_for: (0, 0) };
+    pub const ALL: AtomScope = AtomScope { kept: Vec::new(), own: Vec::new(), kept_list: Vec::new(), made_for: (0, 0) };
 
     /// A scope from per-atom masks of the kept and the own atoms (every own atom must be kept).
     pub fn from_masks(kept: Vec<bool>, own: Vec<bool>) -> AtomScope {
         assert!(kept.len() == own.len() && own.iter().zip(&kept).all(|(&o, &k)| k || !o), "own atoms are kept");
-        AtomScope { kept, own, made_for: (u64::MAX, 0) }
+        let kept_list = listed(&kept);
+        AtomScope { kept, own, kept_list, made_for: (u64::MAX, 0) }
     }
 
     /// True if every atom is kept and owned.
@@ -108,10 +111,15 @@ impl AtomScope {
         self.own.is_empty() || self.own[i]
     }
 
-    /// Per-atom mask of the kept atoms (empty: all).
-    pub fn kept_mask(&self) -> &[bool] {
-        &self.kept
+    /// The kept atoms in increasing index (none: all).
+    pub fn kept_atoms(&self) -> Option<&[u32]> {
+        (!self.is_all()).then_some(&self.kept_list[..])
     }
+}
+
+/// The indices of the true entries of `mask`, in increasing order.
+fn listed(mask: &[bool]) -> Vec<u32> {
+    (0..mask.len() as u32).filter(|&i| mask[i as usize]).collect()
 }
 
 impl MdSystem {
@@ -172,7 +180,7 @@ impl MdSystem {
         let scope = if partial { std::mem::take(&mut self.scope) } else { AtomScope::ALL };
         hooks.pre_kick(&mut self.atoms, &scope, self.dt_ps, self.step);
         let max_sq =
-            initial_integrate_kept(&mut self.atoms, self.dt_ps, self.nlist.positions_at_build(), scope.kept_mask());
+            initial_integrate_kept(&mut self.atoms, self.dt_ps, self.nlist.positions_at_build(), scope.kept_atoms());
         let exceeds = self.nlist.exceeds_half_skin(max_sq);
         let new_count = self.nlist.positions_at_build().len() != self.atoms.len();
         self.forces.boundary_forces_only = partial;
@@ -199,13 +207,15 @@ impl MdSystem {
         };
         self.forces.boundary_forces_only = false;
         let scope = if partial {
+            // (the same masks unless the list was rebuilt in this step)
+            self.scope = scope;
             self.refresh_scope();
             std::mem::take(&mut self.scope)
         } else {
             scope
         };
         self.potential_energy += hooks.post_force(&mut self.atoms, &scope, self.dt_ps, self.step + 1);
-        final_integrate_kept(&mut self.atoms, self.dt_ps, scope.kept_mask());
+        final_integrate_kept(&mut self.atoms, self.dt_ps, scope.kept_atoms());
         if partial {
             self.scope = scope;
             self.stale_positions = true;
@@ -331,7 +341,8 @@ impl MdSystem {
                 own[i as usize] = w;
             }
         }
-        self.scope = AtomScope { kept, own, made_for: (share.builds, n) };
+        let kept_list = listed(&kept);
+        self.scope = AtomScope { kept, own, kept_list, made_for: (share.builds, n) };
     }
 
     /// Panics if atoms are stale after partial steps (a full step or a force evaluation would use

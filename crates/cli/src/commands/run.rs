@@ -577,7 +577,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     };
     while model.sys.step < total_steps {
         // (all processes stop at the same step)
-        let stop = comm.any(crate::checkpointing::stop_requested());
+        let stop = crate::checkpointing::stop_agreed(comm.as_ref(), model.sys.step);
         let s = model.sys.step;
         if stop || (checkpoint_every > 0 && s > start && s % checkpoint_every == 0) {
             if partial {
@@ -942,7 +942,7 @@ fn run_continuum(cfg: Config, out: Option<&Path>, resume: Option<&Path>) -> Resu
     let mut progress = Progress::new(steps, tty);
     let t_loop = Instant::now();
     for s in start + 1..=steps {
-        let stop = comm.any(crate::checkpointing::stop_requested());
+        let stop = crate::checkpointing::stop_agreed(comm.as_ref(), s - 1);
         if stop || (checkpoint_every > 0 && s - 1 > start && (s - 1) % checkpoint_every == 0) {
             if stop {
                 log.line(&format!(
