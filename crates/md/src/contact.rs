@@ -155,7 +155,7 @@ impl ForceContact {
         };
         // chunk by chunk, each chunk's atoms in order (the sum of the load is the same bits
         // however many atoms a process keeps)
-        let parts: Vec<(Vec2, Vec<(u32, Vec2)>)> = match scope.kept_atoms() {
+        let parts: Vec<(Vec2, Vec<(u32, Vec2)>)> = match scope.kept_atoms_of(atoms.len()) {
             None => atoms
                 .f
                 .par_chunks_mut(CHUNK)
@@ -228,7 +228,7 @@ impl ForceContact {
 
     /// As [`ForceContact::post_force`] for the atoms `scope` keeps.
     pub fn post_force_in(&self, atoms: &mut Atoms, scope: &AtomScope) {
-        let Some(kept) = scope.kept_atoms() else {
+        let Some(kept) = scope.kept_atoms_of(atoms.len().min(self.force.len())) else {
             atoms.f.par_iter_mut().with_min_len(CHUNK).zip(self.force.par_iter()).for_each(|(f, fc)| *f += *fc);
             return;
         };

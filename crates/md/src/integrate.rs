@@ -4,6 +4,7 @@
 
 use crate::atoms::Atoms;
 use crate::parallel::SharedMut;
+use crate::system::AtomScope;
 use nanoindent_core::Vec2;
 use nanoindent_core::units::{BOLTZMANN_EV_PER_K, FORCE_OVER_MASS_TO_A_PER_PS2, MVV_TO_EV};
 use rayon::prelude::*;
@@ -18,12 +19,12 @@ pub fn initial_integrate(atoms: &mut Atoms, dt_ps: f64) {
 /// As [`initial_integrate`], and also returns the largest squared displacement (Å²) of any atom
 /// from `reference` (positions at the last neighbour-list build; empty: not tracked, returns 0).
 pub fn initial_integrate_tracking(atoms: &mut Atoms, dt_ps: f64, reference: &[Vec2]) -> f64 {
-    initial_integrate_kept(atoms, dt_ps, reference, None)
+    initial_integrate_kept(atoms, dt_ps, reference, &AtomScope::ALL)
 }
 
-/// As [`initial_integrate_tracking`] for the atoms `kept` lists only (distinct indices; none:
-/// all of them); the others neither move nor count in the displacement.
-pub fn initial_integrate_kept(atoms: &mut Atoms, dt_ps: f64, reference: &[Vec2], kept: Option<&[u32]>) -> f64 {
+/// As [`initial_integrate_tracking`] for the atoms `scope` keeps only; the others neither move
+/// nor count in the displacement.
+pub fn initial_integrate_kept(atoms: &mut Atoms, dt_ps: f64, reference: &[Vec2], scope: &AtomScope) -> f64 {
     let h = 0.5 * dt_ps * FORCE_OVER_MASS_TO_A_PER_PS2 / atoms.mass_amu;
     let track = reference.len() == atoms.x.len();
     let step = |x: &mut Vec2, v: &mut Vec2, f: Vec2, fixed: bool, k: usize| {
@@ -33,7 +34,7 @@ pub fn initial_integrate_kept(atoms: &mut Atoms, dt_ps: f64, reference: &[Vec2],
         }
         if track { (*x - reference[k]).length_squared() } else { 0.0 }
     };
-    let Some(kept) = kept else {
+    let Some(kept) = scope.kept_atoms_of(atoms.len()) else {
         return atoms
             .x
             .par_iter_mut()
@@ -58,13 +59,13 @@ pub fn initial_integrate_kept(atoms: &mut Atoms, dt_ps: f64, reference: &[Vec2],
 
 /// Second half: half-kick of the mobile atoms with the new forces.
 pub fn final_integrate(atoms: &mut Atoms, dt_ps: f64) {
-    final_integrate_kept(atoms, dt_ps, None);
+    final_integrate_kept(atoms, dt_ps, &AtomScope::ALL);
 }
 
-/// As [`final_integrate`] for the atoms `kept` lists only (distinct indices; none: all of them).
-pub fn final_integrate_kept(atoms: &mut Atoms, dt_ps: f64, kept: Option<&[u32]>) {
+/// As [`final_integrate`] for the atoms `scope` keeps only.
+pub fn final_integrate_kept(atoms: &mut Atoms, dt_ps: f64, scope: &AtomScope) {
     let h = 0.5 * dt_ps * FORCE_OVER_MASS_TO_A_PER_PS2 / atoms.mass_amu;
-    let Some(kept) = kept else {
+    let Some(kept) = scope.kept_atoms_of(atoms.len()) else {
         atoms.v.par_iter_mut().with_min_len(MIN_LEN).zip(atoms.f.par_iter()).zip(atoms.fixed.par_iter()).for_each(
             |((v, f), &fixed)| {
                 if !fixed {

@@ -115,6 +115,15 @@ impl AtomScope {
     pub fn kept_atoms(&self) -> Option<&[u32]> {
         (!self.is_all()).then_some(&self.kept_list[..])
     }
+
+    /// [`AtomScope::kept_atoms`] for a system of `n` atoms: distinct indices below `n`, which
+    /// loops that write the kept atoms from several threads rely on (panics if the scope was
+    /// made for more atoms).
+    pub fn kept_atoms_of(&self, n: usize) -> Option<&[u32]> {
+        let kept = self.kept_atoms()?;
+        assert!(kept.last().is_none_or(|&i| (i as usize) < n), "a scope of more atoms than {n}");
+        Some(kept)
+    }
 }
 
 /// The indices of the true entries of `mask`, in increasing order.
@@ -179,8 +188,7 @@ impl MdSystem {
         }
         let scope = if partial { std::mem::take(&mut self.scope) } else { AtomScope::ALL };
         hooks.pre_kick(&mut self.atoms, &scope, self.dt_ps, self.step);
-        let max_sq =
-            initial_integrate_kept(&mut self.atoms, self.dt_ps, self.nlist.positions_at_build(), scope.kept_atoms());
+        let max_sq = initial_integrate_kept(&mut self.atoms, self.dt_ps, self.nlist.positions_at_build(), &scope);
         let exceeds = self.nlist.exceeds_half_skin(max_sq);
         let new_count = self.nlist.positions_at_build().len() != self.atoms.len();
         self.forces.boundary_forces_only = partial;
@@ -215,7 +223,7 @@ impl MdSystem {
             scope
         };
         self.potential_energy += hooks.post_force(&mut self.atoms, &scope, self.dt_ps, self.step + 1);
-        final_integrate_kept(&mut self.atoms, self.dt_ps, scope.kept_atoms());
+        final_integrate_kept(&mut self.atoms, self.dt_ps, &scope);
         if partial {
             self.scope = scope;
             self.stale_positions = true;
