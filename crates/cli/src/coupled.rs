@@ -189,7 +189,8 @@ pub struct Coupling {
     fit_m: Vec<f64>,
     /// Scratch of the fit, per fit atom: position in the workpiece frame (Å), grid functions,
     /// velocity (Å/ps); the fit atoms this process fits from; per node: whether this process
-    /// fits it, and the fitted velocities (Å/ps); the numbers handed round.
+    /// fits it (made with `fit_bounds`), and the fitted velocities (Å/ps); the numbers handed
+    /// round.
     #[serde(skip)]
     fit_x: Vec<Vec2>,
     #[serde(skip)]
@@ -616,8 +617,6 @@ impl Coupling {
             .with_min_len(256)
             .map(|&x| if may_reach(x) { g.hat_weights(x) } else { ([(0, 0.0); 8], 0) })
             .collect_into_vec(&mut self.fit_weights);
-        self.fit_wanted.clear();
-        self.fit_wanted.resize(g.node_count(), false);
         if new_cut {
             // (the cut from the atoms that reach each node, the same on every process)
             let mut reached = vec![0u64; g.node_count()];
@@ -637,11 +636,13 @@ impl Coupling {
             } else {
                 (heights.clone().fold(f64::MAX, f64::min), heights.fold(f64::MIN, f64::max))
             };
+            self.fit_wanted.clear();
+            self.fit_wanted.resize(g.node_count(), false);
+            for &n in mine {
+                self.fit_wanted[n] = true;
+            }
         }
         let mine = self.fit_bounds[rank]..self.fit_bounds[rank + 1];
-        for &n in &self.inner_nodes[mine.clone()] {
-            self.fit_wanted[n] = true;
-        }
         let wanted = &self.fit_wanted;
         let reaches = |(w, count): &HatWeights| w[..*count].iter().any(|&(n, w)| w > 0.0 && wanted[n]);
         self.fit_some.clear();
