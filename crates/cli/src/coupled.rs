@@ -161,13 +161,17 @@ pub struct Coupling {
     scratch_u: Vec<Vec2>,
     scratch_at: Vec<(u64, Vec2)>,
     /// The grid functions at the outer atoms, then at the band atoms, at the start of the
-    /// continuum step (they move by a small fraction of a cell within it).
+    /// continuum step (they move by a small fraction of a cell within it): of the atoms this
+    /// process kept then; none (count 0) for the others, which `drive` weighs at the positions
+    /// of that start if it keeps them later in the step.
     drive_weights: Vec<([(usize, f64); 8], usize)>,
-    /// With a shared continuum, per node: whether it and the nodes next to it are flagged in
-    /// the share's `read_nodes` (the nodes the driven atoms have read so far, and those next to
-    /// them).
+    /// With a shared continuum: the nodes this process's driven atoms read at this continuum
+    /// step that the share's `read_nodes` does not flag, and every rank's count of them (handed
+    /// round with the fit).
     #[serde(skip)]
-    drive_covered: Vec<bool>,
+    drive_unflagged: Vec<u32>,
+    #[serde(skip)]
+    drive_unflagged_counts: Vec<usize>,
     /// Rate at which the incommunicado atoms' velocities relax towards the continuum's, 1/ps:
     /// a damping of the difference only, which the smooth motion both descriptions share does
     /// not feel.
@@ -400,7 +404,8 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
         dd_events: Vec::new(),
         tracks: Vec::new(),
         drive_weights: Vec::new(),
-        drive_covered: Vec::new(),
+        drive_unflagged: Vec::new(),
+        drive_unflagged_counts: Vec::new(),
         band_damping_per_ps: c.band_damping_per_ps,
         band_temperature_k: cfg.temperature.target_k.unwrap_or(cfg.temperature.initial_k),
         seed: cfg.temperature.seed,
@@ -440,7 +445,10 @@ impl Coupling {
     /// The start of a continuum step: the inner zone's grid nodes take the velocity field of the
     /// atoms there, then the GIMP step; the grid velocities of its start and end are kept for
     /// the outer atoms.
-    pub fn continuum_step(&mut self, atoms: &Atoms) {
+    ///
+    /// In partial steps `scope` names the atoms this process keeps: it weighs only those of the
+    /// driven atoms (with a shared continuum, all of them at its first step).
+    pub fn continuum_step(&mut self, atoms: &Atoms, scope: &AtomScope) {
         let t0 = Instant::now();
         // the atoms' mean velocities over the last continuum step, or over the averaging window
         // (their displacement over it, so that the continuum's inner boundary moves exactly as
@@ -461,6 +469,7 @@ impl Coupling {
             if self.history.len() == self.window { self.history.pop_front() } else { None }.unwrap_or_default();
         snapshot.clone_from(&atoms.x);
         self.history.push_back(snapshot);
+        self.weigh_driven_atoms(atoms, scope);
         self.fit_inner_nodes(atoms);
         if let Some(dd) = self.dd.as_mut() {
             // the continuum carries û = u − ũ: the inner nodes follow the atoms less the change
@@ -495,42 +504,36 @@ impl Coupling {
             }
             dd.superposition.apply(&mut self.solver, &dd.set, self.dt_ps, None);
         }
-        // the grid functions at the driven atoms, for the MD steps up to the next continuum step
-        let (g, offset) = (&self.solver.grid, self.offset);
-        self.outer
-            .par_iter()
-            .chain(self.band.par_iter())
-            .with_min_len(256)
-            .map(|&k| g.hat_weights(atoms.x[k] + offset))
-            .collect_into_vec(&mut self.drive_weights);
         if let Some(share) = self.solver.share.as_mut() {
-            // with a shared continuum every process needs the grid velocities at those nodes
-            // after the step (so they are handed to all), and at its start (`v_new`: a node the
-            // last step did not hand to all is fetched from its owner). The flags only grow, with
-            // the neighbours of every node read, which atoms moving within a cell reach next:
-            // a few nodes are new at each step.
+            // with a shared continuum every process needs the grid velocities at the driven
+            // atoms' nodes after the step (so they are handed to all), and at its start (`v_new`:
+            // a node the last step did not hand to all is fetched from its owner). The flags are
+            // those nodes and their neighbours, which atoms moving within a cell reach next; they
+            // grow, on every process alike, when a process's atoms read a node they do not flag
             let g = &self.solver.grid;
-            let covered = &mut self.drive_covered;
-            if share.read_nodes().len() != g.node_count() {
-                // (a new share)
+            let first = share.read_nodes().len() != g.node_count();
+            let unflagged: Vec<u32> = if first {
+                // (a new share: every process weighed all the driven atoms)
                 *share.read_nodes_mut() = vec![false; g.node_count()];
-                covered.clear();
-            }
-            covered.resize(g.node_count(), false);
-            let mut missing = Vec::new();
-            for (w, count) in &self.drive_weights {
-                for &(n, _) in &w[..*count] {
-                    if !covered[n] {
-                        covered[n] = true;
-                        if !share.read_nodes()[n] {
-                            missing.push(n as u32);
-                        }
-                        flag_with_neighbours(g, n, share.read_nodes_mut());
-                    }
+                self.drive_unflagged.clone()
+            } else if self.drive_unflagged_counts.iter().any(|&c| c > 0) {
+                let comm = self.comm.as_ref().expect("a share has its processes");
+                let counts = &self.drive_unflagged_counts;
+                let mut all = vec![0.0; counts.iter().sum()];
+                let mine: Vec<f64> = self.drive_unflagged.iter().map(|&n| f64::from(n)).collect();
+                comm.all_gather(&mine, counts, &mut all);
+                let mut all: Vec<u32> = all.iter().map(|&n| n as u32).collect();
+                all.sort_unstable();
+                all.dedup();
+                all
+            } else {
+                Vec::new()
+            };
+            if !unflagged.is_empty() {
+                for &n in &unflagged {
+                    flag_with_neighbours(g, n as usize, share.read_nodes_mut());
                 }
-            }
-            if !missing.is_empty() {
-                share.share_node_values(&missing, &mut self.v_new);
+                share.share_node_values(&unflagged, &mut self.v_new);
             }
         }
         let t_gimp = Instant::now();
@@ -593,6 +596,32 @@ impl Coupling {
         self.seconds.set(self.seconds.get() + t0.elapsed().as_secs_f64());
     }
 
+    /// The grid functions at the driven atoms that `scope` keeps (at all of them at the first
+    /// step of a shared continuum, whose read nodes are flagged from all), for the MD steps up
+    /// to the next continuum step; with a shared continuum, the nodes they read that are not
+    /// flagged in `drive_unflagged` (in increasing order).
+    fn weigh_driven_atoms(&mut self, atoms: &Atoms, scope: &AtomScope) {
+        let (g, offset) = (&self.solver.grid, self.offset);
+        let share = self.solver.share.as_ref();
+        let all = scope.is_all() || share.is_some_and(|s| s.read_nodes().len() != g.node_count());
+        self.outer
+            .par_iter()
+            .chain(self.band.par_iter())
+            .with_min_len(256)
+            .map(|&k| if all || scope.keeps(k) { g.hat_weights(atoms.x[k] + offset) } else { ([(0, 0.0); 8], 0) })
+            .collect_into_vec(&mut self.drive_weights);
+        self.drive_unflagged.clear();
+        if let Some(share) = share {
+            let flags = share.read_nodes();
+            let flagged = |n: usize| flags.get(n).copied().unwrap_or(false);
+            for (w, count) in &self.drive_weights {
+                self.drive_unflagged.extend(w[..*count].iter().filter(|&&(n, _)| !flagged(n)).map(|&(n, _)| n as u32));
+            }
+            self.drive_unflagged.sort_unstable();
+            self.drive_unflagged.dedup();
+        }
+    }
+
     /// The inner zone's nodes take the velocity field of the fit atoms
     /// ([`fit_nodes`] of their mean velocities `step_v`, averaged over neighbours if on). With
     /// several processes each fits a range of the nodes (from the atoms that reach them alone,
@@ -626,7 +655,7 @@ impl Coupling {
                 }
             }
             let work: Vec<u64> = self.inner_nodes.iter().map(|&n| reached[n]).collect();
-            self.fit_bounds = nanoindent_core::partition::balanced_cut(&work, size, |_| None);
+            self.fit_bounds = nanoindent_core::partition::balanced_cut(&work, size, |_| 0);
             let mine = &self.inner_nodes[self.fit_bounds[rank]..self.fit_bounds[rank + 1]];
             let heights = mine.iter().map(|&n| g.node_position(n).y);
             self.fit_heights = if mine.is_empty() {
@@ -672,14 +701,23 @@ impl Coupling {
         let g = &mut self.solver.grid;
         if let Some(comm) = &self.comm {
             // (each rank's nodes in order, so the whole in the order of `inner_nodes`)
+            // and, after each rank's, its count of `drive_unflagged`
             let node_v = &self.node_v;
             self.fit_send.clear();
             self.fit_send.extend(self.inner_nodes[mine].iter().flat_map(|&n| node_v[n].to_array()));
-            let counts: Vec<usize> = self.fit_bounds.windows(2).map(|b| 2 * (b[1] - b[0])).collect();
-            self.fit_all.resize(2 * self.inner_nodes.len(), 0.0);
+            self.fit_send.push(self.drive_unflagged.len() as f64);
+            let counts: Vec<usize> = self.fit_bounds.windows(2).map(|b| 2 * (b[1] - b[0]) + 1).collect();
+            self.fit_all.resize(counts.iter().sum(), 0.0);
             comm.all_gather(&self.fit_send, &counts, &mut self.fit_all);
-            for (&n, u) in self.inner_nodes.iter().zip(self.fit_all.chunks_exact(2)) {
-                g.fixed_velocity[n] = Vec2::new(u[0], u[1]);
+            self.drive_unflagged_counts.clear();
+            let mut at = 0;
+            for (b, &c) in self.fit_bounds.windows(2).zip(&counts) {
+                let (values, count) = self.fit_all[at..at + c].split_at(c - 1);
+                for (&n, u) in self.inner_nodes[b[0]..b[1]].iter().zip(values.chunks_exact(2)) {
+                    g.fixed_velocity[n] = Vec2::new(u[0], u[1]);
+                }
+                self.drive_unflagged_counts.push(count[0] as usize);
+                at += c;
             }
         } else {
             for &n in &self.inner_nodes {
@@ -709,13 +747,19 @@ impl Coupling {
         let (outer, band) = self.drive_weights.split_at(self.outer.len());
         let (tilde_rate, v_old, v_new) = (&self.tilde_rate, &self.v_old, &self.v_new);
         let rate = |i: usize| tilde_rate.get(i).copied().unwrap_or(Vec2::ZERO);
-        let grid_velocity = |w: &([(usize, f64); 8], usize)| grid_velocity(v_old, v_new, w, fraction);
+        // (an atom kept since a list rebuild within the continuum step: its grid functions at the
+        // step's start, as the continuum step would have computed them)
+        let (g, offset, start) = (&self.solver.grid, self.offset, self.history.back());
+        let grid_velocity = |w: &([(usize, f64); 8], usize), k: usize| match (w.1, start) {
+            (0, Some(x)) => grid_velocity(v_old, v_new, &g.hat_weights(x[k] + offset), fraction),
+            _ => grid_velocity(v_old, v_new, w, fraction),
+        };
         let (xs, vs) = (SharedMut::new(&mut atoms.x), SharedMut::new(&mut atoms.v));
         self.outer.par_iter().zip(outer).enumerate().with_min_len(256).for_each(|(i, (&k, w))| {
             if !scope.keeps(k) {
                 return;
             }
-            let v = grid_velocity(w) + rate(i);
+            let v = grid_velocity(w, k) + rate(i);
             // SAFETY: the outer atoms are distinct, each written by one thread.
             unsafe {
                 *vs.get(k) = v;
@@ -733,7 +777,7 @@ impl Coupling {
                 if !scope.keeps(k) {
                     return;
                 }
-                let v = grid_velocity(w) + rate(n_outer + i);
+                let v = grid_velocity(w, k) + rate(n_outer + i);
                 let noise = if sigma > 0.0 {
                     Vec2::from(Stream::new(step_seed, ids[k]).normal_pair()) * sigma
                 } else {
@@ -1191,6 +1235,107 @@ mod tests {
         }
         c.fit_inner_nodes(&model.sys.atoms);
         (c.inner_nodes.iter().map(|&n| c.solver.grid.fixed_velocity[n]).collect(), c.fit_some.len())
+    }
+
+    /// The atoms' positions and velocities of the small model at thermal velocities after 30
+    /// steps, run by the process of `comm` (none: one process) with partial steps and a shared
+    /// continuum; and the number of nodes the driven atoms read at the third continuum step that
+    /// were not flagged. With `unflag`, before that step every fifth flagged node loses its
+    /// flag and, off its owner, its velocity at the step's start (as if no driven atom had read
+    /// it so far).
+    fn shared_run(comm: Option<std::sync::Arc<dyn nanoindent_core::comm::Comm>>, unflag: bool) -> [Vec<Vec2>; 2] {
+        let mut model = small_relaxed_to("[run]\nduration_ps = 1.0\n", 1.0);
+        let mut rng = Stream::new(9, 0);
+        for v in model.sys.atoms.v.iter_mut() {
+            *v = Vec2::from(rng.normal_pair()) * 2.0;
+        }
+        let mut contact = ForceContact::new(model.sys.atoms.len());
+        if let Some(comm) = &comm {
+            model.sys.forces.comm = Some(comm.clone());
+            model.sys.partial = true;
+            contact.log_loads = true;
+            assert!(model.coupling.as_mut().unwrap().share_continuum(comm.clone()), "a shared continuum");
+        }
+        let substeps = model.coupling.as_ref().unwrap().substeps as u64;
+        for _ in 0..30 {
+            if unflag && model.sys.step == 2 * substeps {
+                let c = model.coupling.as_mut().unwrap();
+                let (rank, share) = (c.comm.as_ref().map_or(0, |c| c.rank()), c.solver.share.as_mut().unwrap());
+                let dropped: Vec<usize> =
+                    (0..share.read_nodes().len()).filter(|&n| share.read_nodes()[n] && n % 5 == 0).collect();
+                for &n in &dropped {
+                    share.read_nodes_mut()[n] = false;
+                    if share.owner_of(n).is_some_and(|q| q != rank) {
+                        c.v_new[n] = Vec2::splat(f64::NAN);
+                    }
+                }
+            }
+            step(&mut model, &mut contact).unwrap();
+            if model.sys.step == 2 * substeps + 1 {
+                let c = model.coupling.as_ref().unwrap();
+                assert_eq!(
+                    c.drive_unflagged_counts.iter().sum::<usize>() > 0,
+                    unflag,
+                    "{:?}",
+                    c.drive_unflagged_counts
+                );
+            }
+        }
+        model.sys.synchronize_all(&mut [contact.forces_mut()]);
+        [model.sys.atoms.x, model.sys.atoms.v]
+    }
+
+    #[test]
+    fn processes_whose_driven_atoms_read_unflagged_nodes_give_the_bits_of_one() {
+        // each process weighs its own driven atoms; nodes they read that the flags do not name
+        // are flagged on all and their velocities fetched from their owners
+        let serial = shared_run(None, false);
+        let bits =
+            |a: &[Vec<Vec2>; 2]| a.iter().flatten().flat_map(|p| p.to_array().map(f64::to_bits)).collect::<Vec<_>>();
+        for size in [2, 3] {
+            for unflag in [false, true] {
+                let results: Vec<[Vec<Vec2>; 2]> = std::thread::scope(|s| {
+                    let members: Vec<_> = nanoindent_core::comm::ThreadGroup::new(size)
+                        .into_iter()
+                        .map(|g| s.spawn(move || shared_run(Some(std::sync::Arc::new(g)), unflag)))
+                        .collect();
+                    members.into_iter().map(|m| m.join().unwrap()).collect()
+                });
+                for (rank, r) in results.iter().enumerate() {
+                    assert!(bits(r) == bits(&serial), "{size} processes (unflag {unflag}), rank {rank}: other bits");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn atoms_kept_only_after_a_continuum_step_are_driven_as_if_kept_at_it() {
+        // a process weighs only the driven atoms it keeps at a continuum step; one that it keeps
+        // from a later list rebuild on gets the grid functions of the step's start in `drive`
+        let run = |at_step: &dyn Fn(usize) -> bool| {
+            let mut model = small_relaxed_to("[run]\nduration_ps = 1.0\n", 1.0);
+            let mut rng = Stream::new(9, 0);
+            for v in model.sys.atoms.v.iter_mut() {
+                *v = Vec2::from(rng.normal_pair()) * 0.5;
+            }
+            let n = model.sys.atoms.len();
+            let kept: Vec<bool> = (0..n).map(at_step).collect();
+            let c = model.coupling.as_mut().unwrap();
+            c.continuum_step(&model.sys.atoms, &AtomScope::from_masks(kept.clone(), kept));
+            let unweighed = c.drive_weights.iter().filter(|w| w.1 == 0).count();
+            // (then every atom is kept)
+            c.drive(&mut model.sys.atoms, &AtomScope::ALL, 0.3, model.sys.dt_ps, 1);
+            // (the grid moves where the driven atoms read it)
+            let moving = |&(n, _): &(usize, f64)| c.v_new[n] != Vec2::ZERO;
+            assert!(c.drive_weights.iter().any(|(w, count)| w[..*count].iter().any(moving)), "a grid at rest");
+            (model.sys.atoms.x, model.sys.atoms.v, unweighed, c.drive_weights.len())
+        };
+        let (x, v, none, _) = run(&|_| true);
+        let (x2, v2, unweighed, driven) = run(&|i| i % 3 != 0);
+        assert_eq!(none, 0);
+        assert!(unweighed > driven / 4, "{unweighed} of {driven} driven atoms left to the drive");
+        let bits = |a: &[Vec2]| a.iter().flat_map(|p| p.to_array().map(f64::to_bits)).collect::<Vec<_>>();
+        assert!(bits(&x) == bits(&x2) && bits(&v) == bits(&v2), "other bits");
     }
 
     #[test]

@@ -101,7 +101,7 @@ fn step_with_indenter(
             } else {
                 model.sys.synchronize_positions();
             }
-            c.continuum_step(&model.sys.atoms);
+            c.continuum_step(&model.sys.atoms, model.sys.scope());
         }
         fraction = (k as f64 + 0.5) / c.substeps as f64;
     }

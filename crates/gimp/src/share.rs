@@ -253,6 +253,13 @@ impl ContinuumShare {
         &self.read_nodes
     }
 
+    /// The rank that owns node `n` (computes its values and hands them over), or none where
+    /// every process computes it.
+    pub fn owner_of(&self, n: usize) -> Option<usize> {
+        let q = self.node_owner[n];
+        (q != u32::MAX).then_some(q as usize)
+    }
+
     /// The flags of [`ContinuumShare::read_nodes`], to change.
     pub fn read_nodes_mut(&mut self) -> &mut Vec<bool> {
         self.lists_made = false;

@@ -3,8 +3,8 @@
 //! The neighbour list cuts the box into horizontal stripes (see [`crate::neighbor`]); a stripe's
 //! pairs write to its own atoms and to those of the next stripe. A process owns a contiguous range
 //! of stripes, chosen so that every process has about the same number of pairs to compute, and
-//! computes the pairs of its stripes and of the stripe before them (whose pairs reach into its
-//! first stripe). Its own atoms then receive exactly the contributions, in exactly the order, that
+//! computes the pairs of its stripes and, of the stripe before them, those that reach into its
+//! first stripe. Its own atoms then receive exactly the contributions, in exactly the order, that
 //! a single process would give them, so the results are the same bits with any number of
 //! processes. Each process hands the per-atom results of its own atoms (or, where the others need
 //! no more, of its first and last stripe only) to all others.
@@ -26,6 +26,9 @@ pub struct StripeShare {
     /// The stripe after this process's own ones (if another rank owns it), into which the pairs
     /// of its last stripe reach.
     pub after: Option<usize>,
+    /// Per rank: whether another rank reads its first stripe (as the stripe after its own ones),
+    /// and its last (as the stripe before its own ones).
+    pub boundary_read: Vec<[bool; 2]>,
     /// The list build this share was made for ([`NeighborList::builds`]).
     pub builds: u64,
     /// Atoms of that list.
@@ -37,8 +40,8 @@ pub struct StripeShare {
 pub enum Part {
     /// All the atoms of its stripes.
     All,
-    /// The atoms of its first and last stripe: all that the neighbouring processes' pair work
-    /// reads of another process's atoms.
+    /// The atoms of its first and last stripe, those of them that another process reads: all
+    /// that the neighbouring processes' pair work reads of another process's atoms.
     Boundary,
 }
 
@@ -49,22 +52,34 @@ impl StripeShare {
         let n_stripes = nl.stripe_count();
         let n_atoms = offsets.last().copied().unwrap_or(0) as usize;
         let atoms = nl.stripe_atoms();
+        let stripe = |s: usize| &atoms[offsets[s] as usize..offsets[s + 1] as usize];
+        // the pairs of the stripe, and one unit per atom for its own loop
         let work: Vec<u64> = (0..n_stripes)
-            .map(|s| {
-                let stripe = &atoms[offsets[s] as usize..offsets[s + 1] as usize];
-                // the pairs of the stripe, and one unit per atom for its own loop
-                stripe.iter().map(|&i| nl.entry_range(i as usize).len() as u64 + 1).sum()
+            .map(|s| stripe(s).iter().map(|&i| nl.entry_range(i as usize).len() as u64 + 1).sum())
+            .collect();
+        // of the stripe before a rank's first one: the pairs that reach into that one alone
+        let reaching: Vec<u64> = (0..n_stripes)
+            .map(|s| stripe(s).iter().map(|&i| nl.next_stripe_range(i as usize).len() as u64).sum())
+            .collect();
+        let stripe_bounds = balanced_cut(&work, size, |s| nl.stripe_before(s).map_or(0, |b| reaching[b]));
+        // (the stripe before a rank's own ones, and the one after them, if another rank owns it)
+        let neighbours = |r: usize| {
+            let own = stripe_bounds[r]..stripe_bounds[r + 1];
+            if own.is_empty() {
+                return (None, None);
+            }
+            let before = nl.stripe_before(own.start).filter(|s| !own.contains(s));
+            let after = (0..n_stripes).find(|&t| nl.stripe_before(t) == Some(own.end - 1)).filter(|t| !own.contains(t));
+            (before, after)
+        };
+        let (before, after) = neighbours(rank);
+        let boundary_read = (0..size)
+            .map(|r| {
+                let (before, after) = neighbours(r);
+                [before.is_some(), after.is_some()]
             })
             .collect();
-        let stripe_bounds = balanced_cut(&work, size, |s| nl.stripe_before(s));
-        let own = stripe_bounds[rank]..stripe_bounds[rank + 1];
-        let before = if own.is_empty() { None } else { nl.stripe_before(own.start).filter(|s| !own.contains(s)) };
-        let after = if own.is_empty() {
-            None
-        } else {
-            (0..n_stripes).find(|&t| nl.stripe_before(t) == Some(own.end - 1)).filter(|t| !own.contains(t))
-        };
-        StripeShare { rank, stripe_bounds, before, after, builds: nl.builds, atoms: n_atoms }
+        StripeShare { rank, stripe_bounds, before, after, boundary_read, builds: nl.builds, atoms: n_atoms }
     }
 
     /// True if this share was made for `nl` as it is now, among `size` processes.
@@ -101,14 +116,19 @@ impl StripeShare {
     }
 
     /// Positions in [`NeighborList::stripe_atoms`] of the atoms rank `r` hands to the others in
-    /// an exchange of `part` (two ranges, the second empty unless it is the last stripe of
-    /// several).
+    /// an exchange of `part` (two ranges: for [`Part::Boundary`] its first stripe and its last,
+    /// each if another rank reads it; else all, and an empty one).
     pub fn sent_by(&self, nl: &NeighborList, r: usize, part: Part) -> [Range<usize>; 2] {
         let o = nl.stripe_offsets();
         let s = self.stripes_of(r);
         let at = |k: usize| o[k] as usize;
+        let [first, last] = self.boundary_read[r];
         match part {
-            Part::Boundary if s.len() > 2 => [at(s.start)..at(s.start + 1), at(s.end - 1)..at(s.end)],
+            Part::Boundary if s.len() == 1 => [if first || last { self.atoms_of(nl, r) } else { 0..0 }, 0..0],
+            Part::Boundary if s.len() > 1 => [
+                if first { at(s.start)..at(s.start + 1) } else { 0..0 },
+                if last { at(s.end - 1)..at(s.end) } else { 0..0 },
+            ],
             _ => [self.atoms_of(nl, r), 0..0],
         }
     }
@@ -247,14 +267,23 @@ mod tests {
                         Some(a) => assert!(!own.contains(&a) && sh.reads(a) && !sh.computes(a)),
                         None => assert!(own.is_empty() || (own.end == nl.stripe_count() && !periodic_y) || size == 1),
                     }
-                    // the boundary part: the first and last own stripe, or all of a short share
-                    let [a, b] = sh.sent_by(&nl, r, Part::Boundary);
-                    let o = nl.stripe_offsets();
-                    if own.len() > 2 {
-                        assert_eq!(a, o[own.start] as usize..o[own.start + 1] as usize);
-                        assert_eq!(b, o[own.end - 1] as usize..o[own.end] as usize);
-                    } else {
-                        assert_eq!((a, b), (sh.atoms_of(&nl, r), 0..0));
+                    // the boundary part: of the own stripes, those and only those another rank
+                    // reads, and no atom twice
+                    let sent: Vec<u32> = sh
+                        .sent_by(&nl, r, Part::Boundary)
+                        .into_iter()
+                        .flat_map(|a| nl.stripe_atoms()[a].to_vec())
+                        .collect();
+                    let mut read = Vec::new();
+                    for s in own.clone() {
+                        if shares.iter().enumerate().any(|(q, other)| q != r && other.reads(s)) {
+                            let o = nl.stripe_offsets();
+                            read.extend_from_slice(&nl.stripe_atoms()[o[s] as usize..o[s + 1] as usize]);
+                        }
+                    }
+                    assert_eq!(sent, read, "size {size} rank {r}");
+                    if size > 1 && !periodic_y && own.len() > 1 {
+                        assert!(!sent.is_empty() && sent.len() < sh.atoms_of(&nl, r).len());
                     }
                 }
                 assert!(owners.iter().all(|&o| o == 1), "{owners:?}");

@@ -205,6 +205,12 @@ impl EamForces {
             share = StripeShare::new(nl, c.rank(), c.size());
         }
         let computes = |s: usize| comm.is_none() || share.computes(s);
+        // the pairs of atom i that this process computes: in the stripe before its own ones,
+        // only those reaching into its first stripe (the others write to atoms whose results
+        // their owner hands over)
+        let computed_pairs = |s: usize, i: usize| {
+            if comm.is_some() && share.before == Some(s) { nl.next_stripe_range(i) } else { nl.entry_range(i) }
+        };
         let x = &atoms.x;
         let t0 = std::time::Instant::now();
 
@@ -222,8 +228,9 @@ impl EamForces {
             let (mut cur, mut next) = (&mut buf_a, &mut buf_b);
             let mut units = stripe.iter().flat_map(|&i| {
                 let i = i as usize;
-                let start = nl.entry_range(i).start;
-                nl.entries(i).chunks(CAP).enumerate().map(move |(c, chunk)| (i, start + c * CAP, chunk))
+                let range = computed_pairs(s, i);
+                let start = range.start;
+                nl.entries_at(range).chunks(CAP).enumerate().map(move |(c, chunk)| (i, start + c * CAP, chunk))
             });
             let mut pair_energy = 0.0;
             let Some(first) = units.next() else { return };
@@ -363,15 +370,16 @@ impl EamForces {
         let v_out = SharedMut::new(&mut atoms.virial);
         let fp = &self.fp;
         let pairs = &self.pairs;
-        nl.for_each_stripe_where(computes, |_, stripe| {
+        nl.for_each_stripe_where(computes, |s, stripe| {
             for &i in stripe {
                 let i = i as usize;
                 let xi = x[i];
                 let fpi = fp[i];
                 let mut fi = Vec2::ZERO;
                 let mut vi = Sym2::ZERO;
-                let terms = &pairs[nl.entry_range(i)];
-                for (&e, t) in nl.entries(i).iter().zip(terms) {
+                let range = computed_pairs(s, i);
+                let terms = &pairs[range.clone()];
+                for (&e, t) in nl.entries_at(range).iter().zip(terms) {
                     let (j, shift) = nl.decode(e);
                     // SAFETY: list entries index atoms (checked when the list was built).
                     let (xj, fpj) = unsafe { (*x.get_unchecked(j), *fp.get_unchecked(j)) };

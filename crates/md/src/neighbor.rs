@@ -11,6 +11,10 @@
 //! stripe and the next one. Even stripes are processed in parallel, then odd ones; no two threads
 //! write to the same atom, and every atom receives its contributions in the same order whatever
 //! the number of threads — the sums are bitwise reproducible.
+//!
+//! Each atom's entries list the neighbours in its own stripe first, then those in the next
+//! stripe ([`NeighborList::next_stripe_range`]): a process that computes a stripe only for the
+//! contributions its pairs make to the next one can take those alone.
 
 use crate::simbox::SimBox;
 use nanoindent_core::Vec2;
@@ -60,6 +64,9 @@ pub struct NeighborList {
     /// Skin, Å.
     pub skin_a: f64,
     offsets: Vec<u32>,
+    /// Per atom: where its entries into the next stripe start (between `offsets[i]` and
+    /// `offsets[i + 1]`).
+    next_stripe_starts: Vec<u32>,
     entries: Vec<u32>,
     shifts: [Vec2; 9],
     stripe_offsets: Vec<u32>,
@@ -207,13 +214,16 @@ impl NeighborList {
         const CHUNK: usize = 2048;
         let ncell_i = [ncell[0] as isize, ncell[1] as isize];
         let rl2 = rl * rl;
-        let pieces: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
+        let pieces: Vec<(Vec<[u32; 2]>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
             .into_par_iter()
             .map(|c| {
                 let mut counts = Vec::with_capacity(CHUNK);
                 let mut ents = Vec::with_capacity(CHUNK * 12);
+                // (an atom's entries into the next stripe, appended after those in its own)
+                let mut into_next = Vec::with_capacity(32);
                 for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
                     let before = ents.len();
+                    into_next.clear();
                     let xi = x[i];
                     let si = stripe[i];
                     let ci = cells[i];
@@ -251,12 +261,15 @@ impl NeighborList {
                                 }
                                 let d = xi - (x[ju] + shift);
                                 if d.length_squared() < rl2 {
-                                    ents.push(j | (code << INDEX_BITS));
+                                    let entry = j | (code << INDEX_BITS);
+                                    if sj == si { ents.push(entry) } else { into_next.push(entry) }
                                 }
                             }
                         }
                     }
-                    counts.push((ents.len() - before) as u32);
+                    let own = ents.len() - before;
+                    ents.extend_from_slice(&into_next);
+                    counts.push([own as u32, (ents.len() - before) as u32]);
                 }
                 (counts, ents)
             })
@@ -264,10 +277,13 @@ impl NeighborList {
         self.offsets.clear();
         self.offsets.reserve(n + 1);
         self.offsets.push(0);
+        self.next_stripe_starts.clear();
+        self.next_stripe_starts.reserve(n);
         self.entries.clear();
         for (counts, ents) in &pieces {
-            for &k in counts {
+            for &[own, k] in counts {
                 let last = *self.offsets.last().unwrap();
+                self.next_stripe_starts.push(last + own);
                 self.offsets.push(last + k);
             }
             self.entries.extend_from_slice(ents);
@@ -306,6 +322,20 @@ impl NeighborList {
     #[inline(always)]
     pub fn entry_range(&self, i: usize) -> std::ops::Range<usize> {
         self.offsets[i] as usize..self.offsets[i + 1] as usize
+    }
+
+    /// Position of atom `i`'s entries whose neighbours lie in the next stripe (the last of its
+    /// entries) in the flat entry array.
+    #[inline(always)]
+    pub fn next_stripe_range(&self, i: usize) -> std::ops::Range<usize> {
+        self.next_stripe_starts[i] as usize..self.offsets[i + 1] as usize
+    }
+
+    /// The entries at flat positions `range` (from [`NeighborList::entry_range`] or
+    /// [`NeighborList::next_stripe_range`]).
+    #[inline(always)]
+    pub fn entries_at(&self, range: std::ops::Range<usize>) -> &[u32] {
+        &self.entries[range]
     }
 
     /// Decodes an entry into (neighbour index, image shift to add to its position).
@@ -436,6 +466,41 @@ mod tests {
         check([true, true], 24, 40);
         check([false, true], 11, 48);
         check([true, true], 8, 10); // too few stripes: one stripe
+    }
+
+    #[test]
+    fn an_atoms_entries_into_the_next_stripe_come_last_and_are_all_its_pairs_that_cross() {
+        for periodic in [[true, false], [true, true]] {
+            let lat = TriangularLattice::new(2.5);
+            let mut x = lat.block(12, 48);
+            let bx =
+                SimBox::new(Vec2::new(-0.1, -0.1), Vec2::new(30.0 - 0.1, 48.0 * lat.row_spacing() - 0.1), periodic);
+            let mut nl = NeighborList::new(5.0, 1.0);
+            nl.build(&mut x, &bx).unwrap();
+            assert!(nl.stripe_count() >= 4, "{}", nl.stripe_count());
+            let mut stripe = vec![0; x.len()];
+            let o = nl.stripe_offsets();
+            for s in 0..nl.stripe_count() {
+                for &i in &nl.stripe_atoms()[o[s] as usize..o[s + 1] as usize] {
+                    stripe[i as usize] = s;
+                }
+            }
+            let mut crossing = 0;
+            for i in 0..x.len() {
+                let (all, next) = (nl.entry_range(i), nl.next_stripe_range(i));
+                assert!(all.start <= next.start && next.end == all.end);
+                for (k, &e) in nl.entries(i).iter().enumerate() {
+                    let j = nl.decode(e).0;
+                    let into_next = all.start + k >= next.start;
+                    assert_eq!(stripe[j] != stripe[i], into_next, "atom {i}, entry {k}");
+                    if into_next {
+                        assert_eq!(nl.stripe_before(stripe[j]), Some(stripe[i]));
+                    }
+                }
+                crossing += next.len();
+            }
+            assert!(crossing > 0 && crossing < nl.pair_count() / 2, "{crossing} of {}", nl.pair_count());
+        }
     }
 
     #[test]
