@@ -1239,10 +1239,10 @@ mod tests {
 
     /// The atoms' positions and velocities of the small model at thermal velocities after 30
     /// steps, run by the process of `comm` (none: one process) with partial steps and a shared
-    /// continuum; and the number of nodes the driven atoms read at the third continuum step that
-    /// were not flagged. With `unflag`, before that step every fifth flagged node loses its
-    /// flag and, off its owner, its velocity at the step's start (as if no driven atom had read
-    /// it so far).
+    /// continuum. With `unflag`, before the third continuum step every fifth flagged node loses
+    /// its flag and, off its owner, its velocity at the step's start (as if no driven atom had
+    /// read it so far); whether that step found nodes the driven atoms read unflagged is checked
+    /// against `unflag`.
     fn shared_run(comm: Option<std::sync::Arc<dyn nanoindent_core::comm::Comm>>, unflag: bool) -> [Vec<Vec2>; 2] {
         let mut model = small_relaxed_to("[run]\nduration_ps = 1.0\n", 1.0);
         let mut rng = Stream::new(9, 0);
