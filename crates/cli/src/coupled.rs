@@ -604,12 +604,14 @@ impl Coupling {
         let (g, offset) = (&self.solver.grid, self.offset);
         let share = self.solver.share.as_ref();
         let all = scope.is_all() || share.is_some_and(|s| s.read_nodes().len() != g.node_count());
-        self.outer
-            .par_iter()
-            .chain(self.band.par_iter())
+        // (written in place, and for an atom left out its count alone: the weights of a count
+        // are all that is read)
+        self.drive_weights.resize(self.outer.len() + self.band.len(), ([(0, 0.0); 8], 0));
+        self.drive_weights
+            .par_iter_mut()
+            .zip(self.outer.par_iter().chain(self.band.par_iter()))
             .with_min_len(256)
-            .map(|&k| if all || scope.keeps(k) { g.hat_weights(atoms.x[k] + offset) } else { ([(0, 0.0); 8], 0) })
-            .collect_into_vec(&mut self.drive_weights);
+            .for_each(|(w, &k)| if all || scope.keeps(k) { *w = g.hat_weights(atoms.x[k] + offset) } else { w.1 = 0 });
         self.drive_unflagged.clear();
         if let Some(share) = share {
             let flags = share.read_nodes();
@@ -641,11 +643,12 @@ impl Coupling {
             let h = g.levels[g.level_at(x)].shape.h;
             x.y > low - 2.0 * h && x.y < high + 2.0 * h
         };
-        self.fit_x
-            .par_iter()
+        self.fit_weights.resize(self.fit_x.len(), ([(0, 0.0); 8], 0));
+        self.fit_weights
+            .par_iter_mut()
+            .zip(self.fit_x.par_iter())
             .with_min_len(256)
-            .map(|&x| if may_reach(x) { g.hat_weights(x) } else { ([(0, 0.0); 8], 0) })
-            .collect_into_vec(&mut self.fit_weights);
+            .for_each(|(w, &x)| if may_reach(x) { *w = g.hat_weights(x) } else { w.1 = 0 });
         if new_cut {
             // (the cut from the atoms that reach each node, the same on every process)
             let mut reached = vec![0u64; g.node_count()];
