@@ -611,7 +611,9 @@ impl Coupling {
             .par_iter_mut()
             .zip(self.outer.par_iter().chain(self.band.par_iter()))
             .with_min_len(256)
-            .for_each(|(w, &k)| if all || scope.keeps(k) { *w = g.hat_weights(atoms.x[k] + offset) } else { w.1 = 0 });
+            .for_each(
+                |(w, &k)| if all || scope.keeps(k) { g.hat_weights_into(atoms.x[k] + offset, w) } else { w.1 = 0 },
+            );
         self.drive_unflagged.clear();
         if let Some(share) = share {
             let flags = share.read_nodes();
@@ -648,7 +650,7 @@ impl Coupling {
             .par_iter_mut()
             .zip(self.fit_x.par_iter())
             .with_min_len(256)
-            .for_each(|(w, &x)| if may_reach(x) { *w = g.hat_weights(x) } else { w.1 = 0 });
+            .for_each(|(w, &x)| if may_reach(x) { g.hat_weights_into(x, w) } else { w.1 = 0 });
         if new_cut {
             // (the cut from the atoms that reach each node, the same on every process)
             let mut reached = vec![0u64; g.node_count()];

@@ -264,19 +264,27 @@ impl Grid {
     /// up to eight (free node, N_i(x)) pairs and their number. They sum to one and reproduce
     /// linear fields; corners outside a non-periodic grid are left out.
     pub fn hat_weights(&self, x: Vec2) -> ([(usize, f64); 8], usize) {
+        let mut out = ([(0, 0.0); 8], 0);
+        self.hat_weights_into(x, &mut out);
+        out
+    }
+
+    /// As [`Grid::hat_weights`], written into `weights` (pairs and their number) in place; the
+    /// pairs after the number are left as they were.
+    pub fn hat_weights_into(&self, x: Vec2, weights: &mut ([(usize, f64); 8], usize)) {
         let lev = &self.levels[self.level_at(x)];
         let s = lev.shape;
         let (fx, fy) = ((x.x - s.origin.x) / s.h, (x.y - s.origin.y) / s.h);
         let (ci, cj) = (floor(fx), floor(fy));
         let (tx, ty) = (fx - ci, fy - cj);
-        let mut out = [(0, 0.0); 8];
-        let mut count = 0;
+        let (out, count) = (&mut weights.0, &mut weights.1);
+        *count = 0;
         let mut add = |n: usize, w: f64| {
-            if let Some(e) = out[..count].iter_mut().find(|e| e.0 == n) {
+            if let Some(e) = out[..*count].iter_mut().find(|e| e.0 == n) {
                 e.1 += w;
             } else {
-                out[count] = (n, w);
-                count += 1;
+                out[*count] = (n, w);
+                *count += 1;
             }
         };
         for (a, b, w) in
@@ -293,7 +301,6 @@ impl Grid {
                 NodeKind::Covered => {}
             }
         }
-        (out, count)
     }
 
     /// The smallest cell size, Å.
@@ -383,6 +390,29 @@ mod tests {
         assert_eq!(g.level_at(Vec2::new(13.0, 13.0)), 2);
         assert_eq!(g.level_at(Vec2::new(9.0, 13.0)), 1);
         assert_eq!(g.level_at(Vec2::new(1.0, 1.0)), 0);
+    }
+
+    #[test]
+    fn hat_weights_sum_to_one_reproduce_a_linear_field_and_are_the_same_written_in_place() {
+        let g = three_levels();
+        let field = |p: Vec2| 0.3 * p.x - 1.7 * p.y + 2.0;
+        // a record left over from another point: eight stale pairs
+        let mut stale = ([(7, 0.25); 8], 8);
+        let mut levels_seen = [false; 3];
+        for (i, j) in (0..44).flat_map(|i| (0..36).map(move |j| (i, j))) {
+            let x = Vec2::new(0.45 + 0.9 * i as f64, 0.35 + 0.9 * j as f64);
+            let (w, count) = g.hat_weights(x);
+            assert!(count > 0 && count <= 8, "{count} pairs at {x}");
+            levels_seen[g.level_at(x)] = true;
+            let sum: f64 = w[..count].iter().map(|e| e.1).sum();
+            assert!((sum - 1.0).abs() < 1e-12, "weights sum to {sum} at {x}");
+            let u: f64 = w[..count].iter().map(|&(n, w)| w * field(g.node_position(n))).sum();
+            assert!((u - field(x)).abs() < 1e-9, "{u} for {} at {x}", field(x));
+            g.hat_weights_into(x, &mut stale);
+            assert_eq!(stale.1, count);
+            assert_eq!(&stale.0[..count], &w[..count], "at {x}");
+        }
+        assert_eq!(levels_seen, [true; 3]);
     }
 
     #[test]
