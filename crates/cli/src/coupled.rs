@@ -164,7 +164,7 @@ pub struct Coupling {
     /// continuum step (they move by a small fraction of a cell within it): of the atoms this
     /// process kept then; none (count 0) for the others, which `drive` weighs at the positions
     /// of that start if it keeps them later in the step.
-    drive_weights: Vec<([(usize, f64); 8], usize)>,
+    drive_weights: Vec<HatWeights>,
     /// With a shared continuum: the nodes this process's driven atoms read at this continuum
     /// step that the share's `read_nodes` does not flag, and every rank's count of them (handed
     /// round with the fit).
@@ -606,7 +606,7 @@ impl Coupling {
         let all = scope.is_all() || share.is_some_and(|s| s.read_nodes().len() != g.node_count());
         // (written in place, and for an atom left out its count alone: the weights of a count
         // are all that is read)
-        self.drive_weights.resize(self.outer.len() + self.band.len(), ([(0, 0.0); 8], 0));
+        self.drive_weights.resize(self.outer.len() + self.band.len(), HatWeights::default());
         self.drive_weights
             .par_iter_mut()
             .zip(self.outer.par_iter().chain(self.band.par_iter()))
@@ -645,7 +645,7 @@ impl Coupling {
             let h = g.levels[g.level_at(x)].shape.h;
             x.y > low - 2.0 * h && x.y < high + 2.0 * h
         };
-        self.fit_weights.resize(self.fit_x.len(), ([(0, 0.0); 8], 0));
+        self.fit_weights.resize(self.fit_x.len(), HatWeights::default());
         self.fit_weights
             .par_iter_mut()
             .zip(self.fit_x.par_iter())

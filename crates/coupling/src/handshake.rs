@@ -85,9 +85,7 @@ struct Moments {
     dv: [Vec2; 2],
 }
 
-/// The grid functions at a position: up to eight (node, N_i(x)) pairs and their number
-/// ([`Grid::hat_weights`]).
-pub type HatWeights = ([(usize, f64); 8], usize);
+pub use nanoindent_gimp::grid::HatWeights;
 
 /// Nodal velocities from the atoms `select` (positions `x`, velocities `v`, masses `m`): for
 /// every free node that an atom's grid functions reach, the value at the node of the linear

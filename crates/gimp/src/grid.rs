@@ -121,6 +121,10 @@ pub struct Grid {
 /// Tolerance, in cells, for a region's corner to count as lying on a grid line.
 const ALIGN_TOLERANCE: f64 = 1e-6;
 
+/// The grid functions at a position: up to eight (free node, N_i(x)) pairs and their number
+/// ([`Grid::hat_weights`]); only the pairs up to the number are meaningful.
+pub type HatWeights = ([(usize, f64); 8], usize);
+
 impl Grid {
     /// A single-level grid with all arrays zeroed and no fixed nodes.
     pub fn new(origin: Vec2, h: f64, nx: usize, ny: usize, periodic: [bool; 2]) -> Self {
@@ -263,15 +267,15 @@ impl Grid {
     /// there, a transitional node's share given half and half to its two coarser neighbours):
     /// up to eight (free node, N_i(x)) pairs and their number. They sum to one and reproduce
     /// linear fields; corners outside a non-periodic grid are left out.
-    pub fn hat_weights(&self, x: Vec2) -> ([(usize, f64); 8], usize) {
-        let mut out = ([(0, 0.0); 8], 0);
+    pub fn hat_weights(&self, x: Vec2) -> HatWeights {
+        let mut out = HatWeights::default();
         self.hat_weights_into(x, &mut out);
         out
     }
 
     /// As [`Grid::hat_weights`], written into `weights` (pairs and their number) in place; the
     /// pairs after the number are left as they were.
-    pub fn hat_weights_into(&self, x: Vec2, weights: &mut ([(usize, f64); 8], usize)) {
+    pub fn hat_weights_into(&self, x: Vec2, weights: &mut HatWeights) {
         let lev = &self.levels[self.level_at(x)];
         let s = lev.shape;
         let (fx, fy) = ((x.x - s.origin.x) / s.h, (x.y - s.origin.y) / s.h);
