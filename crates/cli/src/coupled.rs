@@ -755,7 +755,7 @@ impl Coupling {
         // (an atom kept since a list rebuild within the continuum step: its grid functions at the
         // step's start, as the continuum step would have computed them)
         let (g, offset, start) = (&self.solver.grid, self.offset, self.history.back());
-        let grid_velocity = |w: &([(usize, f64); 8], usize), k: usize| match (w.1, start) {
+        let grid_velocity = |w: &HatWeights, k: usize| match (w.1, start) {
             (0, Some(x)) => grid_velocity(v_old, v_new, &g.hat_weights(x[k] + offset), fraction),
             _ => grid_velocity(v_old, v_new, w, fraction),
         };
@@ -1175,7 +1175,7 @@ pub fn add_field(
 
 /// The continuum's velocity from grid-function weights, `fraction` of the way from the node
 /// velocities `v_old` at the start of the current continuum step to `v_new` at its end, Å/ps.
-fn grid_velocity(v_old: &[Vec2], v_new: &[Vec2], (weights, count): &([(usize, f64); 8], usize), fraction: f64) -> Vec2 {
+fn grid_velocity(v_old: &[Vec2], v_new: &[Vec2], (weights, count): &HatWeights, fraction: f64) -> Vec2 {
     weights[..*count].iter().fold(Vec2::ZERO, |s, &(n, w)| s + (v_old[n] * (1.0 - fraction) + v_new[n] * fraction) * w)
 }
 
