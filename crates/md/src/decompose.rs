@@ -14,6 +14,24 @@ use nanoindent_core::comm::Comm;
 use nanoindent_core::partition::balanced_cut;
 use std::ops::Range;
 
+/// The work of an atom's own loop besides its pairs (its unit's set-up and its sums, and its
+/// integration), counted in pairs: an atom that takes part in a share's pair work with `pairs`
+/// pairs costs `atom_work(pairs)`. (In a 2-process `fig07a` run that shared the pairs evenly with
+/// one unit per atom, the process that also computed the stripe before its own, whose every
+/// atom is a unit of few pairs, took 2 % longer over the force passes.)
+pub(crate) const ATOM_WORK: u64 = 4;
+
+/// The work of an atom of a process's own stripes with `pairs` pairs.
+pub(crate) fn atom_work(pairs: usize) -> u64 {
+    pairs as u64 + ATOM_WORK
+}
+
+/// The work of an atom of the stripe before a process's own ones with `pairs` pairs reaching
+/// into them (none if it has none: it is no unit of the pair loops).
+pub(crate) fn reaching_work(pairs: usize) -> u64 {
+    if pairs == 0 { 0 } else { atom_work(pairs) }
+}
+
 /// One process's share of the stripes of a neighbour list.
 #[derive(Clone, Debug, Default)]
 pub struct StripeShare {
@@ -53,13 +71,13 @@ impl StripeShare {
         let n_atoms = offsets.last().copied().unwrap_or(0) as usize;
         let atoms = nl.stripe_atoms();
         let stripe = |s: usize| &atoms[offsets[s] as usize..offsets[s + 1] as usize];
-        // the pairs of the stripe, and one unit per atom for its own loop
+        // the pairs of the stripe, and each atom's own loop
         let work: Vec<u64> = (0..n_stripes)
-            .map(|s| stripe(s).iter().map(|&i| nl.entry_range(i as usize).len() as u64 + 1).sum())
+            .map(|s| stripe(s).iter().map(|&i| atom_work(nl.entry_range(i as usize).len())).sum())
             .collect();
         // of the stripe before a rank's first one: the pairs that reach into that one alone
         let reaching: Vec<u64> = (0..n_stripes)
-            .map(|s| stripe(s).iter().map(|&i| nl.next_stripe_range(i as usize).len() as u64).sum())
+            .map(|s| stripe(s).iter().map(|&i| reaching_work(nl.next_stripe_range(i as usize).len())).sum())
             .collect();
         let stripe_bounds = balanced_cut(&work, size, |s| nl.stripe_before(s).map_or(0, |b| reaching[b]));
         // (the stripe before a rank's own ones, and the one after them, if another rank owns it)
@@ -221,17 +239,67 @@ mod tests {
         (nl, x.len())
     }
 
-    /// Pairs (and one unit per atom) of each stripe.
+    /// Pairs (and the atoms' own loops) of each stripe.
     fn stripe_work(nl: &NeighborList) -> Vec<u64> {
         let (o, atoms) = (nl.stripe_offsets(), nl.stripe_atoms());
         (0..nl.stripe_count())
             .map(|s| {
                 atoms[o[s] as usize..o[s + 1] as usize]
                     .iter()
-                    .map(|&i| nl.entry_range(i as usize).len() as u64 + 1)
+                    .map(|&i| atom_work(nl.entry_range(i as usize).len()))
                     .sum()
             })
             .collect()
+    }
+
+    #[test]
+    fn two_processes_share_the_pair_work_evenly_where_the_atoms_are_uneven() {
+        // blocks whose upper part has every other atom missing, each built twice (the second
+        // build lays its stripes out from the first one's pairs); cut at a stripe boundary of
+        // stripes of even height, their shares would be up to 8 % apart
+        let lat = TriangularLattice::new(2.5);
+        for ny in [41, 44, 57, 64] {
+            let nx = 20;
+            let h = ny as f64 * lat.row_spacing();
+            // (the heights spread, so that the work is not bunched in rows of atoms)
+            let spread = |k: usize| Vec2::new(0.3 * (k as f64 * 0.7).sin(), 1.05 * (k as f64 * 1.37).sin());
+            let mut x: Vec<Vec2> = lat
+                .block(nx, ny)
+                .into_iter()
+                .enumerate()
+                .filter(|(k, p)| p.y < 0.62 * h || k % 2 == 0)
+                .map(|(k, p)| p + spread(k))
+                .collect();
+            let bx = SimBox::new(Vec2::ZERO, Vec2::new(nx as f64 * 2.5, h), [true, false]);
+            let mut nl = NeighborList::new(5.0, 1.0);
+            nl.build(&mut x, &bx).unwrap();
+            nl.build(&mut x, &bx).unwrap();
+            let (o, atoms) = (nl.stripe_offsets(), nl.stripe_atoms());
+            let stripe = |s: usize| &atoms[o[s] as usize..o[s + 1] as usize];
+            // each rank's work as the cut counts it: its stripes' pairs and atoms, and of the
+            // stripe before them the pairs that reach into them
+            let work: Vec<u64> = (0..2)
+                .map(|r| {
+                    let sh = StripeShare::new(&nl, r, 2);
+                    let own: u64 = sh
+                        .stripes_of(r)
+                        .flat_map(|s| stripe(s).iter())
+                        .map(|&i| atom_work(nl.entry_range(i as usize).len()))
+                        .sum();
+                    let before: u64 = sh.before.map_or(0, |b| {
+                        stripe(b).iter().map(|&i| reaching_work(nl.next_stripe_range(i as usize).len())).sum()
+                    });
+                    own + before
+                })
+                .collect();
+            let gap = work[0].abs_diff(work[1]) as f64 / (work[0] + work[1]) as f64;
+            assert!(
+                gap < 0.005,
+                "{ny} rows: shares {work:?} ({:.2} % apart), {} stripes",
+                100.0 * gap,
+                nl.stripe_count()
+            );
+        }
     }
 
     #[test]

@@ -5,7 +5,9 @@
 //! when any atom has moved more than half the skin since the last build; periodic coordinates are
 //! wrapped only then, so stored image shifts stay valid between builds.
 //!
-//! **Stripe colouring.** The box is cut into horizontal stripes at least `cutoff + skin` high. A
+//! **Stripe colouring.** The box is cut into horizontal stripes at least `cutoff + skin` high
+//! (where y does not wrap, of even height either side of the height that halves the pair work of
+//! the last build, so that two processes share the work evenly; see [`crate::decompose`]). A
 //! pair is owned by one of its atoms: the lower index if both lie in one stripe, otherwise the atom
 //! of the lower stripe (cyclically, for periodic y). So the owner's loop writes only to its own
 //! stripe and the next one. Even stripes are processed in parallel, then odd ones; no two threads
@@ -16,6 +18,7 @@
 //! stripe ([`NeighborList::next_stripe_range`]): a process that computes a stripe only for the
 //! contributions its pairs make to the next one can take those alone.
 
+use crate::decompose::{atom_work, reaching_work};
 use crate::simbox::SimBox;
 use nanoindent_core::Vec2;
 use rayon::prelude::*;
@@ -80,6 +83,124 @@ pub struct NeighborList {
     pub builds: u64,
 }
 
+/// The stripes of a y extent that does not wrap: `below` bands of even height from `lo` up to
+/// `split`, and `above` from there to the top, each at least one list radius high. `split` is
+/// where the pair work of the last build is halved, so that two processes can share it evenly
+/// at a stripe boundary (a uniform cut would leave them up to half a stripe apart, and the work
+/// of a stripe moves as the atoms do).
+#[derive(Clone, Copy, Debug)]
+struct Bands {
+    lo: f64,
+    split: f64,
+    below: usize,
+    above: usize,
+    /// Band heights below and above `split`, Å.
+    h_below: f64,
+    h_above: f64,
+}
+
+/// Bins of the histogram of work over height in [`Bands::new`].
+const WORK_BINS: usize = 1024;
+
+impl Bands {
+    /// The bands for atoms at `x` between heights `lo` and `hi` (Å) with list radius `rl`, from
+    /// the pairs of the last build, counted as the cut among processes counts them (`None`: one
+    /// unit per atom). `None` if a side would be less than a list radius high.
+    fn new(x: &[Vec2], lo: f64, hi: f64, rl: f64, last: Option<LastWork<'_>>) -> Option<Bands> {
+        let len = hi - lo;
+        if len < 2.0 * rl || x.is_empty() {
+            return None;
+        }
+        // (the work of the pairs and atoms, as the cut among processes counts it)
+        let work = |i: usize| last.as_ref().map_or(1, |w| atom_work((w.offsets[i + 1] - w.offsets[i]) as usize));
+        let bin = |y: f64| (((y - lo) / len * WORK_BINS as f64) as usize).min(WORK_BINS - 1);
+        let mut hist = [0u64; WORK_BINS];
+        for (i, p) in x.iter().enumerate() {
+            hist[bin(p.y)] += work(i);
+        }
+        let total: u64 = hist.iter().sum();
+        // the height below which the work is `target`
+        let height_of = |target: u64| {
+            let (mut below, mut edge) = (0u64, 0usize);
+            while edge < WORK_BINS && below + hist[edge] <= target {
+                below += hist[edge];
+                edge += 1;
+            }
+            // (the bin the target falls in goes to the side it is mostly on)
+            if edge < WORK_BINS && target - below > below + hist[edge] - target {
+                edge += 1;
+            }
+            (lo + len * edge as f64 / WORK_BINS as f64).clamp(lo + rl, hi - rl)
+        };
+        // the lower share is to equal the upper one with what its process computes of the stripe
+        // below it (the pairs that cross the split): with the mean over the last build's stripe
+        // boundaries first, then with those that cross there
+        let split = match &last {
+            Some(w) => height_of((total + w.crossing_at(x, height_of((total + w.mean_crossing()) / 2), rl)) / 2),
+            None => height_of(total / 2),
+        };
+        let (below, above) = (((split - lo) / rl).floor() as usize, ((hi - split) / rl).floor() as usize);
+        (below >= 1 && above >= 1).then(|| Bands {
+            lo,
+            split,
+            below,
+            above,
+            h_below: ((split - lo) / below as f64).max(rl),
+            h_above: ((hi - split) / above as f64).max(rl),
+        })
+    }
+
+    /// Number of stripes.
+    fn count(&self) -> usize {
+        self.below + self.above
+    }
+
+    /// The stripe of height `y`, Å.
+    fn of(&self, y: f64) -> u32 {
+        let s = if y < self.split {
+            (((y - self.lo) / self.h_below) as usize).min(self.below - 1)
+        } else {
+            self.below + (((y - self.split) / self.h_above) as usize).min(self.above - 1)
+        };
+        s as u32
+    }
+}
+
+/// The per-atom layout of the last build, as [`Bands::new`] reads it.
+struct LastWork<'a> {
+    offsets: &'a [u32],
+    next_starts: &'a [u32],
+    entries: &'a [u32],
+    /// Stripe boundaries of the last build that pairs cross.
+    boundaries: usize,
+}
+
+impl LastWork<'_> {
+    /// The work of the pairs that cross a stripe boundary, the mean over the boundaries.
+    fn mean_crossing(&self) -> u64 {
+        let n = self.next_starts.len();
+        let crossing: u64 = (0..n).map(|i| reaching_work((self.offsets[i + 1] - self.next_starts[i]) as usize)).sum();
+        crossing / self.boundaries.max(1) as u64
+    }
+
+    /// The work of the pairs of the last build that cross the height `y` (Å) for atoms at `x`,
+    /// each pair taken by its lower atom, as a stripe boundary there would count it.
+    fn crossing_at(&self, x: &[Vec2], y: f64, rl: f64) -> u64 {
+        let mut count = vec![0u32; x.len()];
+        for (a, p) in x.iter().enumerate().filter(|(_, p)| (p.y - y).abs() < rl) {
+            for &e in &self.entries[self.offsets[a] as usize..self.offsets[a + 1] as usize] {
+                // (y does not wrap: an image shift leaves heights alone)
+                let b = (e & INDEX_MASK) as usize;
+                let (low, high) = if p.y <= x[b].y { (a, b) } else { (b, a) };
+                if x[low].y < y && x[high].y >= y {
+                    count[low] += 1;
+                }
+            }
+        }
+        count.iter().map(|&c| reaching_work(c as usize)).sum()
+    }
+}
+
 /// Image code of shifts (sx, sy) ∈ {−1, 0, 1}².
 #[inline]
 fn image_code(sx: i32, sy: i32) -> u32 {
@@ -114,6 +235,16 @@ impl NeighborList {
         }
         let limit = 0.25 * self.skin_a * self.skin_a;
         x.par_iter().with_min_len(4096).zip(self.x_at_build.par_iter()).any(|(a, b)| (*a - *b).length_squared() > limit)
+    }
+
+    /// The per-atom layout of the last build, if it was made for `n` atoms.
+    fn last_work(&self, n: usize) -> Option<LastWork<'_>> {
+        (self.offsets.len() == n + 1 && self.next_stripe_starts.len() == n).then(|| LastWork {
+            offsets: &self.offsets,
+            next_starts: &self.next_stripe_starts,
+            entries: &self.entries,
+            boundaries: self.stripe_count().saturating_sub(1),
+        })
     }
 
     /// Wraps periodic coordinates into the box and rebuilds the list for positions `x`.
@@ -195,10 +326,12 @@ impl NeighborList {
             cell_atoms[fill[c] as usize] = i as u32;
             fill[c] += 1;
         }
-        // stripes: rows of cells grouped so that each stripe is at least one list radius high
+        // stripes, each at least one list radius high: for periodic y, rows of cells grouped;
+        // else bands of even height either side of the height that halves the pair work
         let periodic_y = bx.periodic[1];
         self.periodic_y = periodic_y;
-        let mut nstripe = ncell[1];
+        let bands = (!periodic_y).then(|| Bands::new(x, lo.y, hi.y, rl, self.last_work(n))).flatten();
+        let mut nstripe = bands.as_ref().map_or(ncell[1], Bands::count);
         if periodic_y {
             if nstripe % 2 == 1 {
                 nstripe -= 1;
@@ -208,7 +341,10 @@ impl NeighborList {
             }
         }
         let stripe_of_row = |cy: usize| -> usize { (cy * nstripe / ncell[1]).min(nstripe - 1) };
-        let stripe: Vec<u32> = cells.iter().map(|&c| stripe_of_row(c / ncell[0]) as u32).collect();
+        let stripe: Vec<u32> = match &bands {
+            Some(b) => x.iter().map(|p| b.of(p.y)).collect(),
+            None => cells.iter().map(|&c| stripe_of_row(c / ncell[0]) as u32).collect(),
+        };
         let next = |s: u32| -> u32 { if periodic_y { (s + 1) % nstripe as u32 } else { s + 1 } };
         // the half list, built over fixed chunks of atoms
         const CHUNK: usize = 2048;
