@@ -165,6 +165,12 @@ pub struct Coupling {
     /// process kept then; none (count 0) for the others, which `drive` weighs at the positions
     /// of that start if it keeps them later in the step.
     drive_weights: Vec<HatWeights>,
+    /// Per driven atom of `drive_weights` (of a count above 0): the grid velocity at its grid
+    /// functions at the start and at the end of the continuum step, Å/ps, which `drive`
+    /// interpolates at each MD step (made at the end of each continuum step; empty after a
+    /// restart, when `drive` sums them from the weights).
+    #[serde(skip)]
+    drive_ends: Vec<[Vec2; 2]>,
     /// With a shared continuum: the nodes this process's driven atoms read at this continuum
     /// step that the share's `read_nodes` does not flag, and every rank's count of them (handed
     /// round with the fit).
@@ -404,6 +410,7 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
         dd_events: Vec::new(),
         tracks: Vec::new(),
         drive_weights: Vec::new(),
+        drive_ends: Vec::new(),
         drive_unflagged: Vec::new(),
         drive_unflagged_counts: Vec::new(),
         band_damping_per_ps: c.band_damping_per_ps,
@@ -593,6 +600,12 @@ impl Coupling {
         self.time_ps += self.dt_ps;
         std::mem::swap(&mut self.v_old, &mut self.v_new);
         self.v_new.copy_from_slice(&self.solver.grid.velocity);
+        let (v_old, v_new) = (&self.v_old, &self.v_new);
+        self.drive_weights
+            .par_iter()
+            .with_min_len(256)
+            .map(|w| grid_velocity_ends(v_old, v_new, w))
+            .collect_into_vec(&mut self.drive_ends);
         self.seconds.set(self.seconds.get() + t0.elapsed().as_secs_f64());
     }
 
@@ -755,16 +768,21 @@ impl Coupling {
         // (an atom kept since a list rebuild within the continuum step: its grid functions at the
         // step's start, as the continuum step would have computed them)
         let (g, offset, start) = (&self.solver.grid, self.offset, self.history.back());
-        let grid_velocity = |w: &HatWeights, k: usize| match (w.1, start) {
-            (0, Some(x)) => grid_velocity(v_old, v_new, &g.hat_weights(x[k] + offset), fraction),
-            _ => grid_velocity(v_old, v_new, w, fraction),
+        let ends = (self.drive_ends.len() == self.drive_weights.len()).then_some(&self.drive_ends[..]);
+        let grid_velocity = |w: &HatWeights, i: usize, k: usize| {
+            let [a, b] = match (w.1, start, ends) {
+                (0, Some(x), _) => grid_velocity_ends(v_old, v_new, &g.hat_weights(x[k] + offset)),
+                (_, _, Some(e)) => e[i],
+                _ => grid_velocity_ends(v_old, v_new, w),
+            };
+            a * (1.0 - fraction) + b * fraction
         };
         let (xs, vs) = (SharedMut::new(&mut atoms.x), SharedMut::new(&mut atoms.v));
         self.outer.par_iter().zip(outer).enumerate().with_min_len(256).for_each(|(i, (&k, w))| {
             if !scope.keeps(k) {
                 return;
             }
-            let v = grid_velocity(w, k) + rate(i);
+            let v = grid_velocity(w, i, k) + rate(i);
             // SAFETY: the outer atoms are distinct, each written by one thread.
             unsafe {
                 *vs.get(k) = v;
@@ -782,7 +800,7 @@ impl Coupling {
                 if !scope.keeps(k) {
                     return;
                 }
-                let v = grid_velocity(w, k) + rate(n_outer + i);
+                let v = grid_velocity(w, n_outer + i, k) + rate(n_outer + i);
                 let noise = if sigma > 0.0 {
                     Vec2::from(Stream::new(step_seed, ids[k]).normal_pair()) * sigma
                 } else {
@@ -1173,10 +1191,11 @@ pub fn add_field(
     }
 }
 
-/// The continuum's velocity from grid-function weights, `fraction` of the way from the node
-/// velocities `v_old` at the start of the current continuum step to `v_new` at its end, Å/ps.
-fn grid_velocity(v_old: &[Vec2], v_new: &[Vec2], (weights, count): &HatWeights, fraction: f64) -> Vec2 {
-    weights[..*count].iter().fold(Vec2::ZERO, |s, &(n, w)| s + (v_old[n] * (1.0 - fraction) + v_new[n] * fraction) * w)
+/// The continuum's velocity from grid-function weights with the node velocities `v_old` at the
+/// start of the current continuum step and with `v_new` at its end, Å/ps (`drive` interpolates
+/// between the two).
+fn grid_velocity_ends(v_old: &[Vec2], v_new: &[Vec2], (weights, count): &HatWeights) -> [Vec2; 2] {
+    weights[..*count].iter().fold([Vec2::ZERO; 2], |[a, b], &(n, w)| [a + v_old[n] * w, b + v_new[n] * w])
 }
 
 #[cfg(test)]
