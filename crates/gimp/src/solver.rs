@@ -1018,7 +1018,7 @@ impl Solver {
         share.handing.clear();
         for p in 0..pts.len() {
             if share.active[p] {
-                let next = self.place_at(&share, pts.x[p], pts.level[p]);
+                let next = self.next_place(&share, p);
                 share.next_place[p] = next;
                 if share.hands_over(share.place[p], next) {
                     share.handing.push(p as u32);
@@ -1070,6 +1070,24 @@ impl Solver {
             share.current[p] = true;
             share.next_place[p] = next;
         }
+    }
+
+    /// [`Solver::place_at`] the position of point `p` after its move in this step: for a point
+    /// with a tensor-product stencil that keeps its level and its first nodes (most do: a point
+    /// moves a small part of a cell in a step), its place in this step, without looking it up.
+    fn next_place(&self, share: &ContinuumShare, p: usize) -> u32 {
+        let (x, level, st) = (self.points.x[p], self.points.level[p], &self.stencils[p]);
+        if st.irregular == REGULAR {
+            let grid = &self.grid;
+            let k = if grid.levels.len() > 1 { grid.level_at(x) } else { 0 };
+            let g = &grid.levels[k].shape;
+            let first = [first_node(x.x, g.origin.x, g.h), first_node(x.y, g.origin.y, g.h)];
+            if k == st.level as usize && level as usize >= k && first == st.first {
+                debug_assert_eq!(share.place[p], self.place_at(share, x, level), "point {p}");
+                return share.place[p];
+            }
+        }
+        self.place_at(share, x, level)
     }
 
     /// Where the work of a point at `x` made for level `level` runs in a step
