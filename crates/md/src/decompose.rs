@@ -18,7 +18,8 @@ use std::ops::Range;
 /// integration), counted in pairs: an atom that takes part in a share's pair work with `pairs`
 /// pairs costs `atom_work(pairs)`. (In a 2-process `fig07a` run that shared the pairs evenly with
 /// one unit per atom, the process that also computed the stripe before its own, whose every
-/// atom is a unit of few pairs, took 2 % longer over the force passes.)
+/// atom there is a unit of a few pairs, took 2 % longer over the density passes and 4 % over
+/// the force passes; with 4, the medians of both passes differed by under 0.3 % and 1.2 %.)
 pub(crate) const ATOM_WORK: u64 = 4;
 
 /// The work of an atom of a process's own stripes with `pairs` pairs.
