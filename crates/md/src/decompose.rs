@@ -279,14 +279,11 @@ mod tests {
             let stripe = |s: usize| &atoms[o[s] as usize..o[s + 1] as usize];
             // each rank's work as the cut counts it: its stripes' pairs and atoms, and of the
             // stripe before them the pairs that reach into them
+            let per_stripe = stripe_work(&nl);
             let work: Vec<u64> = (0..2)
                 .map(|r| {
                     let sh = StripeShare::new(&nl, r, 2);
-                    let own: u64 = sh
-                        .stripes_of(r)
-                        .flat_map(|s| stripe(s).iter())
-                        .map(|&i| atom_work(nl.entry_range(i as usize).len()))
-                        .sum();
+                    let own: u64 = sh.stripes_of(r).map(|s| per_stripe[s]).sum();
                     let before: u64 = sh.before.map_or(0, |b| {
                         stripe(b).iter().map(|&i| reaching_work(nl.next_stripe_range(i as usize).len())).sum()
                     });
