@@ -60,59 +60,54 @@ fn events(dir: &Path) -> Vec<String> {
     log.lines().filter(|l| l.contains("dislocation")).map(str::to_string).collect()
 }
 
+/// The runs of the two tests below write checkpoints every 5 ps (which changes none of their
+/// files), so that the 2-process run's last one can be resumed.
+const CHECKPOINTS: [&str; 2] = ["--set", "output.checkpoint_every_ps=5"];
+
 #[test]
-fn serial_threads_and_two_and_three_processes_write_the_same_files() {
+fn serial_threads_and_two_and_three_processes_write_the_same_files_and_a_checkpoint_of_two_restarts_serially() {
     let serial = tmp("serial");
-    run_into(&serial, 0, Some("1"), &[], None);
+    run_into(&serial, 0, Some("1"), &CHECKPOINTS, None);
     let ev = events(&serial);
     assert!(ev.iter().any(|l| l.contains("passed into the continuum")), "no passing: {ev:?}");
     let threads = tmp("threads");
-    run_into(&threads, 0, Some("2"), &[], None);
+    run_into(&threads, 0, Some("2"), &CHECKPOINTS, None);
     let mut others = vec![threads];
     let scratch = tmp("scratch");
     for ranks in [2, 3] {
         let out = tmp(&format!("ranks{ranks}"));
-        run_into(&out, ranks, None, &[], Some(&scratch));
+        run_into(&out, ranks, None, &CHECKPOINTS, Some(&scratch));
         let s: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
         assert_eq!(s["processes"], ranks, "the run did not see its {ranks} processes");
         others.push(out);
     }
-    for o in &others {
+    let same_files = |dir: &Path, what: &str| {
         for f in FILES {
             assert!(
-                std::fs::read(o.join(f)).unwrap() == std::fs::read(serial.join(f)).unwrap(),
-                "{f} of {} differs from the serial run",
-                o.display()
+                std::fs::read(dir.join(f)).unwrap() == std::fs::read(serial.join(f)).unwrap(),
+                "{f} of {} ({what}) differs from the serial run",
+                dir.display()
             );
         }
+    };
+    for o in &others {
+        same_files(o, "as run");
         assert_eq!(events(o), ev, "dislocation events of {}", o.display());
-        // rank 0 alone writes the run's folder; the others' scratch folders are gone
-        std::fs::remove_dir_all(o).ok();
     }
     let left = std::fs::read_dir(&scratch)
         .unwrap()
         .filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().starts_with("nanoindent-rank"))
         .count();
+    // rank 0 alone writes the run's folder; the others' scratch folders are gone
     assert_eq!(left, 0, "scratch folders of ranks other than 0 were left behind");
-    std::fs::remove_dir_all(&serial).ok();
-    std::fs::remove_dir_all(&scratch).ok();
-}
-
-#[test]
-fn a_checkpoint_written_by_two_processes_restarts_serially_with_the_same_result() {
-    let mpi = tmp("ckpt");
-    run_into(&mpi, 2, None, &["--set", "output.checkpoint_every_ps=5"], None);
-    let serial = tmp("ckpt-serial");
-    run_into(&serial, 0, None, &["--set", "output.checkpoint_every_ps=5"], None);
-    // the MPI run's last periodic checkpoint, resumed by one process: its files cut back to
-    // that point and written again, equal to the serial run's
+    // the 2-process run's last periodic checkpoint, resumed by one process: its files cut back
+    // to that point and written again, equal to the serial run's
+    let mpi = &others[1];
     nanoindent(0, &["run", "--resume", mpi.to_str().unwrap()], None);
     let s: serde_json::Value = serde_json::from_slice(&std::fs::read(mpi.join("summary.json")).unwrap()).unwrap();
     assert!(s["resumed_at_step"].as_u64().unwrap() > 0);
     assert_eq!(s["processes"], 1);
-    for f in FILES {
-        assert!(std::fs::read(mpi.join(f)).unwrap() == std::fs::read(serial.join(f)).unwrap(), "{f} differs");
-    }
+    same_files(mpi, "resumed serially");
     // resuming with several processes is refused with a message
     let o = Command::new("mpirun")
         .args(["--allow-run-as-root", "--oversubscribe", "-n", "2", bin(), "run", "--resume", mpi.to_str().unwrap()])
@@ -120,8 +115,11 @@ fn a_checkpoint_written_by_two_processes_restarts_serially_with_the_same_result(
         .unwrap();
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("resume serially"), "{}", String::from_utf8_lossy(&o.stderr));
-    std::fs::remove_dir_all(&mpi).ok();
+    for o in &others {
+        std::fs::remove_dir_all(o).ok();
+    }
     std::fs::remove_dir_all(&serial).ok();
+    std::fs::remove_dir_all(&scratch).ok();
 }
 
 /// The coupled default scenario without discrete dislocations, to 0.5 nm, frames and checkpoints

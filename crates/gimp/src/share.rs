@@ -560,6 +560,28 @@ mod tests {
     }
 
     #[test]
+    fn a_point_that_keeps_its_place_is_handed_to_no_one() {
+        // (the solver hands over no point whose place does not change, without asking)
+        let shape = |y0: f64, h: f64| GridShape { origin: Vec2::new(0.0, y0), h, nx: 5, ny: 16, periodic: [false; 2] };
+        let levels = [shape(0.0, 4.0), shape(16.0, 2.0), shape(16.0, 1.0)];
+        let work = vec![vec![10; 4], vec![10; 4], vec![10; 4]];
+        for (rank, comm) in nanoindent_core::comm::ThreadGroup::new(3).into_iter().enumerate() {
+            let share = ContinuumShare::new(Arc::new(comm), &levels, &[true, true, false], &work, &[], 0);
+            let mut places: Vec<u32> = (0..share.bucket_stripe.len()).map(|b| share.place_of_bucket(b)).collect();
+            places
+                .extend((0..3).flat_map(|lo| (lo..3).map(move |hi| (lo, hi))).map(|(lo, hi)| share.rank_range(lo, hi)));
+            places.push(EVERYWHERE);
+            let mut handed = 0;
+            for &p in &places {
+                assert!(!share.hands_over(p, p), "rank {rank} hands over a point that stays at {p:#x}");
+                handed += places.iter().filter(|&&q| share.hands_over(p, q)).count();
+            }
+            // (and some that move, where it holds their state: not a share that never hands over)
+            assert!(handed > 0, "rank {rank} hands over no point");
+        }
+    }
+
+    #[test]
     fn every_level_is_cut_at_the_same_height() {
         // a coarse level (stripes 16 Å high, middles at 6, 22, 38, 54 Å) and a fine one above
         // its lower part (stripes 8 Å high, middles at 19, 27, 35, 43 Å), ten points a stripe
