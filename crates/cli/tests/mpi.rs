@@ -60,8 +60,8 @@ fn events(dir: &Path) -> Vec<String> {
     log.lines().filter(|l| l.contains("dislocation")).map(str::to_string).collect()
 }
 
-/// The runs of the two tests below write checkpoints every 5 ps (which changes none of their
-/// files), so that the 2-process run's last one can be resumed.
+/// The runs of the test below write checkpoints every 5 ps, all of them alike, so that the
+/// 2-process run's last one can be resumed.
 const CHECKPOINTS: [&str; 2] = ["--set", "output.checkpoint_every_ps=5"];
 
 #[test]
