@@ -322,7 +322,8 @@ impl ContinuumShare {
     /// holds the state for `place` ([`ContinuumShare::state_owner`]), and a rank that does not
     /// compute `place` computes `next`.
     pub(crate) fn hands_over(&self, place: u32, next: u32) -> bool {
-        if self.state_owner(place) != Some(self.rank) {
+        // (a point that keeps its place goes to no process that did not compute it)
+        if next == place || self.state_owner(place) != Some(self.rank) {
             return false;
         }
         let misses = |r: usize| !self.computes(place, r);
@@ -561,7 +562,6 @@ mod tests {
 
     #[test]
     fn a_point_that_keeps_its_place_is_handed_to_no_one() {
-        // (the solver hands over no point whose place does not change, without asking)
         let shape = |y0: f64, h: f64| GridShape { origin: Vec2::new(0.0, y0), h, nx: 5, ny: 16, periodic: [false; 2] };
         let levels = [shape(0.0, 4.0), shape(16.0, 2.0), shape(16.0, 1.0)];
         let work = vec![vec![10; 4], vec![10; 4], vec![10; 4]];

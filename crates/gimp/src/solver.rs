@@ -1020,8 +1020,7 @@ impl Solver {
             if share.active[p] {
                 let next = self.next_place(&share, p);
                 share.next_place[p] = next;
-                // (a point that keeps its place goes to no process that did not compute it)
-                if next != share.place[p] && share.hands_over(share.place[p], next) {
+                if share.hands_over(share.place[p], next) {
                     share.handing.push(p as u32);
                 }
             }
