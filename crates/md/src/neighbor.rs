@@ -17,10 +17,14 @@
 //! Each atom's entries list the neighbours in its own stripe first, then those in the next
 //! stripe ([`NeighborList::next_stripe_range`]): a process that computes a stripe only for the
 //! contributions its pairs make to the next one can take those alone.
+//!
+//! Several processes can share a build ([`NeighborList::build_shared`]): each searches the
+//! pairs of its run of the atoms, and they gather the runs.
 
 use crate::decompose::{atom_work, reaching_work};
 use crate::simbox::SimBox;
 use nanoindent_core::Vec2;
+use nanoindent_core::comm::Comm;
 use rayon::prelude::*;
 
 /// Bits of a list entry that hold the neighbour's index; the top 4 bits hold its image code.
@@ -201,6 +205,55 @@ impl LastWork<'_> {
     }
 }
 
+/// Where the parts of `size` processes in a shared build of `n` atoms start, with `n` at the
+/// end: parts of about equal numbers of pairs in the last build `last` (its entry offsets, if
+/// it was made for `n` atoms), else of equal numbers of atoms.
+fn parts(n: usize, size: usize, last: &[u32]) -> Vec<usize> {
+    if last.len() != n + 1 {
+        return (0..=size).map(|r| n * r / size).collect();
+    }
+    let total = u64::from(last[n]);
+    let start = |r: usize| last.partition_point(|&o| u64::from(o) * (size as u64) < total * r as u64).min(n);
+    (0..=size).map(|r| if r == size { n } else { start(r) }).collect()
+}
+
+/// Two `u32` in the bits of one `f64` (which a gather among processes copies unchanged).
+fn packed(a: u32, b: u32) -> f64 {
+    f64::from_bits((u64::from(a) << 32) | u64::from(b))
+}
+
+/// The two `u32` of [`packed`].
+fn unpacked(x: f64) -> [u32; 2] {
+    let bits = x.to_bits();
+    [(bits >> 32) as u32, bits as u32]
+}
+
+/// Every process's part of a shared build, gathered in rank order (so in atom order): per atom
+/// its two entry counts, and all the entries.
+fn gather_parts(comm: &dyn Comm, parts: &[usize], pieces: &[(Vec<[u32; 2]>, Vec<u32>)]) -> (Vec<[u32; 2]>, Vec<u32>) {
+    let (size, n) = (comm.size(), parts[comm.size()]);
+    let counts: Vec<f64> = pieces.iter().flat_map(|(c, _)| c.iter().map(|&[own, k]| packed(own, k))).collect();
+    let lengths: Vec<usize> = parts.windows(2).map(|p| p[1] - p[0]).collect();
+    let mut all_counts = vec![0.0; n];
+    comm.all_gather(&counts, &lengths, &mut all_counts);
+    let all_counts: Vec<[u32; 2]> = all_counts.into_iter().map(unpacked).collect();
+    // each rank's entries two to a number (the last one padded)
+    let entries_of = |r: usize| (parts[r]..parts[r + 1]).map(|i| all_counts[i][1] as usize).sum::<usize>();
+    let lengths: Vec<usize> = (0..size).map(|r| entries_of(r).div_ceil(2)).collect();
+    let mut local = pieces.iter().flat_map(|(_, e)| e.iter().copied());
+    let send: Vec<f64> =
+        (0..lengths[comm.rank()]).map(|_| packed(local.next().unwrap_or(0), local.next().unwrap_or(0))).collect();
+    let mut all = vec![0.0; lengths.iter().sum()];
+    comm.all_gather(&send, &lengths, &mut all);
+    let mut entries = Vec::with_capacity(2 * all.len());
+    let mut at = 0;
+    for (r, &len) in lengths.iter().enumerate() {
+        entries.extend(all[at..at + len].iter().flat_map(|&x| unpacked(x)).take(entries_of(r)));
+        at += len;
+    }
+    (all_counts, entries)
+}
+
 /// Image code of shifts (sx, sy) ∈ {−1, 0, 1}².
 #[inline]
 fn image_code(sx: i32, sy: i32) -> u32 {
@@ -249,6 +302,20 @@ impl NeighborList {
 
     /// Wraps periodic coordinates into the box and rebuilds the list for positions `x`.
     pub fn build(&mut self, x: &mut [Vec2], bx: &SimBox) -> Result<(), NeighborError> {
+        self.build_among(x, bx, None)
+    }
+
+    /// As [`NeighborList::build`], with the search for pairs shared among the processes of
+    /// `comm`: each searches the pairs of a run of the atoms (in index order, of about equal
+    /// numbers of pairs in the last build), and all gather the runs, so that every process holds
+    /// the list one process would build, bit for bit.
+    /// Every process must call it at once, with the same positions.
+    pub fn build_shared(&mut self, x: &mut [Vec2], bx: &SimBox, comm: &dyn Comm) -> Result<(), NeighborError> {
+        self.build_among(x, bx, (comm.size() > 1).then_some(comm))
+    }
+
+    /// [`NeighborList::build`], the pairs searched among the processes of `comm` if some.
+    fn build_among(&mut self, x: &mut [Vec2], bx: &SimBox, comm: Option<&dyn Comm>) -> Result<(), NeighborError> {
         let n = x.len();
         if n >= INDEX_MASK as usize {
             return Err(NeighborError::TooManyAtoms(n));
@@ -350,14 +417,21 @@ impl NeighborList {
         const CHUNK: usize = 2048;
         let ncell_i = [ncell[0] as isize, ncell[1] as isize];
         let rl2 = rl * rl;
-        let pieces: Vec<(Vec<[u32; 2]>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
+        // (with several processes, this one's part of the atoms)
+        let parts = comm.map(|c| parts(n, c.size(), &self.offsets));
+        let searched = match (comm, &parts) {
+            (Some(c), Some(p)) => p[c.rank()]..p[c.rank() + 1],
+            _ => 0..n,
+        };
+        let pieces: Vec<(Vec<[u32; 2]>, Vec<u32>)> = (0..searched.len().div_ceil(CHUNK))
             .into_par_iter()
             .map(|c| {
                 let mut counts = Vec::with_capacity(CHUNK);
                 let mut ents = Vec::with_capacity(CHUNK * 12);
                 // (an atom's entries into the next stripe, appended after those in its own)
                 let mut into_next = Vec::with_capacity(32);
-                for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                let start = searched.start + c * CHUNK;
+                for i in start..(start + CHUNK).min(searched.end) {
                     let before = ents.len();
                     into_next.clear();
                     let xi = x[i];
@@ -416,13 +490,16 @@ impl NeighborList {
         self.next_stripe_starts.clear();
         self.next_stripe_starts.reserve(n);
         self.entries.clear();
-        for (counts, ents) in &pieces {
-            for &[own, k] in counts {
-                let last = *self.offsets.last().unwrap();
-                self.next_stripe_starts.push(last + own);
-                self.offsets.push(last + k);
+        match comm {
+            None => {
+                for (counts, ents) in &pieces {
+                    self.append(counts.iter().copied(), ents.iter().copied());
+                }
             }
-            self.entries.extend_from_slice(ents);
+            Some(c) => {
+                let (counts, ents) = gather_parts(c, parts.as_deref().expect("parts"), &pieces);
+                self.append(counts.into_iter(), ents.into_iter());
+            }
         }
         // atoms of each stripe, in increasing index
         self.stripe_offsets = vec![0u32; nstripe + 1];
@@ -446,6 +523,17 @@ impl NeighborList {
         self.x_at_build.extend_from_slice(x);
         self.builds += 1;
         Ok(())
+    }
+
+    /// Appends atoms to the list under construction: per atom, its number of entries in its own
+    /// stripe and in all, and then the entries of all of them.
+    fn append(&mut self, counts: impl Iterator<Item = [u32; 2]>, entries: impl Iterator<Item = u32>) {
+        for [own, k] in counts {
+            let last = *self.offsets.last().unwrap();
+            self.next_stripe_starts.push(last + own);
+            self.offsets.push(last + k);
+        }
+        self.entries.extend(entries);
     }
 
     /// The stored neighbours of atom `i`: entries `j | image << 28`.
@@ -636,6 +724,52 @@ mod tests {
                 crossing += next.len();
             }
             assert!(crossing > 0 && crossing < nl.pair_count() / 2, "{crossing} of {}", nl.pair_count());
+        }
+    }
+
+    /// Everything a build makes: entry offsets and next-stripe starts, entries, stripe offsets
+    /// and atoms, positions.
+    type Layout = (Vec<u32>, Vec<u32>, Vec<u32>, Vec<u32>, Vec<u32>, Vec<Vec2>);
+
+    /// The [`Layout`] of a list, to compare lists.
+    fn layout(nl: &NeighborList) -> Layout {
+        let (a, b) = (nl.offsets.clone(), nl.next_stripe_starts.clone());
+        (a, b, nl.entries.clone(), nl.stripe_offsets.clone(), nl.stripe_atoms.clone(), nl.x_at_build.clone())
+    }
+
+    #[test]
+    fn processes_that_share_a_build_each_hold_the_list_of_one() {
+        use nanoindent_core::comm::ThreadGroup;
+        for periodic in [[true, false], [true, true], [false, false]] {
+            let lat = TriangularLattice::new(2.5);
+            let x = lat.block(23, 40);
+            let bx =
+                SimBox::new(Vec2::new(-0.1, -0.1), Vec2::new(57.5 - 0.1, 40.0 * lat.row_spacing() - 0.1), periodic);
+            // two builds, the second cut by the work of the first, after the atoms have moved
+            let shaken = |x: &mut Vec<Vec2>| {
+                for (k, p) in x.iter_mut().enumerate() {
+                    *p += Vec2::new((k as f64 * 0.7).sin(), (k as f64 * 1.3).cos()) * 0.4;
+                }
+            };
+            let builds = |comm: Option<&dyn Comm>| {
+                let (mut x, mut nl) = (x.clone(), NeighborList::new(5.0, 1.0));
+                nl.build_among(&mut x, &bx, comm).unwrap();
+                shaken(&mut x);
+                nl.build_among(&mut x, &bx, comm).unwrap();
+                layout(&nl)
+            };
+            let one = builds(None);
+            assert!(one.2.len() > 5 * x.len() && one.3.len() > 4, "{periodic:?}");
+            for size in [2, 3] {
+                let lists: Vec<_> = std::thread::scope(|s| {
+                    let handles: Vec<_> =
+                        ThreadGroup::new(size).into_iter().map(|c| s.spawn(move || builds(Some(&c)))).collect();
+                    handles.into_iter().map(|h| h.join().unwrap()).collect()
+                });
+                for (rank, list) in lists.iter().enumerate() {
+                    assert!(*list == one, "{periodic:?}: rank {rank} of {size}");
+                }
+            }
         }
     }
 

@@ -205,10 +205,14 @@ impl MdSystem {
                 if partial || exceeds || new_count {
                     if partial {
                         // the list is made from every atom: all of them up to date first (the
-                        // atoms' owners and ghosts change with the list)
+                        // atoms' owners and ghosts change with the list); the processes share
+                        // the search for its pairs
                         self.exchange_own_atoms(Handed::All, &mut hooks.per_atom_vectors());
                     }
-                    self.nlist.build(&mut self.atoms.x, &self.bx)?;
+                    match self.forces.comm.as_deref().filter(|_| partial) {
+                        Some(comm) => self.nlist.build_shared(&mut self.atoms.x, &self.bx, comm)?,
+                        None => self.nlist.build(&mut self.atoms.x, &self.bx)?,
+                    }
                 }
                 self.forces.compute(&mut self.atoms, &self.nlist, self.options)
             }
