@@ -205,10 +205,10 @@ impl LastWork<'_> {
     }
 }
 
-/// Where the parts of `size` processes in a shared build of `n` atoms start, with `n` at the
-/// end: parts of about equal numbers of pairs in the last build `last` (its entry offsets, if
-/// it was made for `n` atoms), else of equal numbers of atoms.
-fn parts(n: usize, size: usize, last: &[u32]) -> Vec<usize> {
+/// Where the runs of atoms that `size` processes search in a shared build of `n` atoms start,
+/// with `n` at the end: runs of about equal numbers of pairs in the last build `last` (its entry
+/// offsets, if it was made for `n` atoms), else of equal numbers of atoms.
+fn search_runs(n: usize, size: usize, last: &[u32]) -> Vec<usize> {
     if last.len() != n + 1 {
         return (0..=size).map(|r| n * r / size).collect();
     }
@@ -228,17 +228,17 @@ fn unpacked(x: f64) -> [u32; 2] {
     [(bits >> 32) as u32, bits as u32]
 }
 
-/// Every process's part of a shared build, gathered in rank order (so in atom order): per atom
-/// its two entry counts, and all the entries.
-fn gather_parts(comm: &dyn Comm, parts: &[usize], pieces: &[(Vec<[u32; 2]>, Vec<u32>)]) -> (Vec<[u32; 2]>, Vec<u32>) {
-    let (size, n) = (comm.size(), parts[comm.size()]);
+/// Every process's run of a shared build (`runs` from [`search_runs`]), gathered in rank order
+/// (so in atom order): per atom its two entry counts, and all the entries.
+fn gather_runs(comm: &dyn Comm, runs: &[usize], pieces: &[(Vec<[u32; 2]>, Vec<u32>)]) -> (Vec<[u32; 2]>, Vec<u32>) {
+    let (size, n) = (comm.size(), runs[comm.size()]);
     let counts: Vec<f64> = pieces.iter().flat_map(|(c, _)| c.iter().map(|&[own, k]| packed(own, k))).collect();
-    let lengths: Vec<usize> = parts.windows(2).map(|p| p[1] - p[0]).collect();
+    let lengths: Vec<usize> = runs.windows(2).map(|r| r[1] - r[0]).collect();
     let mut all_counts = vec![0.0; n];
     comm.all_gather(&counts, &lengths, &mut all_counts);
     let all_counts: Vec<[u32; 2]> = all_counts.into_iter().map(unpacked).collect();
     // each rank's entries two to a number (the last one padded)
-    let entries_of = |r: usize| (parts[r]..parts[r + 1]).map(|i| all_counts[i][1] as usize).sum::<usize>();
+    let entries_of = |r: usize| (runs[r]..runs[r + 1]).map(|i| all_counts[i][1] as usize).sum::<usize>();
     let lengths: Vec<usize> = (0..size).map(|r| entries_of(r).div_ceil(2)).collect();
     let mut local = pieces.iter().flat_map(|(_, e)| e.iter().copied());
     let send: Vec<f64> =
@@ -417,9 +417,9 @@ impl NeighborList {
         const CHUNK: usize = 2048;
         let ncell_i = [ncell[0] as isize, ncell[1] as isize];
         let rl2 = rl * rl;
-        // (with several processes, this one's part of the atoms)
-        let parts = comm.map(|c| parts(n, c.size(), &self.offsets));
-        let searched = match (comm, &parts) {
+        // (with several processes, this one's run of the atoms)
+        let runs = comm.map(|c| search_runs(n, c.size(), &self.offsets));
+        let searched = match (comm, &runs) {
             (Some(c), Some(p)) => p[c.rank()]..p[c.rank() + 1],
             _ => 0..n,
         };
@@ -497,7 +497,7 @@ impl NeighborList {
                 }
             }
             Some(c) => {
-                let (counts, ents) = gather_parts(c, parts.as_deref().expect("parts"), &pieces);
+                let (counts, ents) = gather_runs(c, runs.as_deref().expect("the runs"), &pieces);
                 self.append(counts.into_iter(), ents.into_iter());
             }
         }
