@@ -231,27 +231,28 @@ fn unpacked(x: f64) -> [u32; 2] {
 /// Every process's run of a shared build (`runs` from [`search_runs`]), gathered in rank order
 /// (so in atom order): per atom its two entry counts, and all the entries.
 fn gather_runs(comm: &dyn Comm, runs: &[usize], pieces: &[(Vec<[u32; 2]>, Vec<u32>)]) -> (Vec<[u32; 2]>, Vec<u32>) {
-    let (size, n) = (comm.size(), runs[comm.size()]);
+    let n = runs[comm.size()];
     let counts: Vec<f64> = pieces.iter().flat_map(|(c, _)| c.iter().map(|&[own, k]| packed(own, k))).collect();
     let lengths: Vec<usize> = runs.windows(2).map(|r| r[1] - r[0]).collect();
     let mut all_counts = vec![0.0; n];
     comm.all_gather(&counts, &lengths, &mut all_counts);
     let all_counts: Vec<[u32; 2]> = all_counts.into_iter().map(unpacked).collect();
     // each rank's entries two to a number (the last one padded)
-    let entries_of = |r: usize| (runs[r]..runs[r + 1]).map(|i| all_counts[i][1] as usize).sum::<usize>();
-    let lengths: Vec<usize> = (0..size).map(|r| entries_of(r).div_ceil(2)).collect();
+    let entries: Vec<usize> =
+        runs.windows(2).map(|r| all_counts[r[0]..r[1]].iter().map(|c| c[1] as usize).sum()).collect();
+    let lengths: Vec<usize> = entries.iter().map(|e| e.div_ceil(2)).collect();
     let mut local = pieces.iter().flat_map(|(_, e)| e.iter().copied());
     let send: Vec<f64> =
         (0..lengths[comm.rank()]).map(|_| packed(local.next().unwrap_or(0), local.next().unwrap_or(0))).collect();
     let mut all = vec![0.0; lengths.iter().sum()];
     comm.all_gather(&send, &lengths, &mut all);
-    let mut entries = Vec::with_capacity(2 * all.len());
+    let mut gathered = Vec::with_capacity(2 * all.len());
     let mut at = 0;
-    for (r, &len) in lengths.iter().enumerate() {
-        entries.extend(all[at..at + len].iter().flat_map(|&x| unpacked(x)).take(entries_of(r)));
+    for (&len, &count) in lengths.iter().zip(&entries) {
+        gathered.extend(all[at..at + len].iter().flat_map(|&x| unpacked(x)).take(count));
         at += len;
     }
-    (all_counts, entries)
+    (all_counts, gathered)
 }
 
 /// Image code of shifts (sx, sy) ∈ {−1, 0, 1}².
