@@ -31,7 +31,7 @@ use nanoindent_core::rng::Stream;
 use nanoindent_core::units::{BOLTZMANN_EV_PER_K, MVV_TO_EV};
 use nanoindent_coupling::detection::{Detection, DetectionBand};
 use nanoindent_coupling::handshake::{HatWeights, VelocityAverager, Zone, Zones, fit_nodes};
-use nanoindent_gimp::Solver;
+use nanoindent_gimp::{Grid, Solver};
 use nanoindent_md::Atoms;
 use nanoindent_md::system::AtomScope;
 use rayon::prelude::*;
@@ -189,45 +189,19 @@ pub struct Coupling {
     pub seed: u64,
     averaging: bool,
     neighbour_radius_a: f64,
-    /// The neighbour search of the velocity average, kept between continuum steps.
-    #[serde(skip)]
-    averager: VelocityAverager,
     /// Grid velocities at the start and the end of the current continuum step.
     v_old: Vec<Vec2>,
     v_new: Vec<Vec2>,
     /// Masses of the fit atoms.
     fit_m: Vec<f64>,
-    /// Scratch of the fit, per fit atom: position in the workpiece frame (Å), grid functions,
-    /// velocity (Å/ps); the fit atoms this process fits from; per node: whether this process
-    /// fits it (made with `fit_bounds`), and the fitted velocities (Å/ps); the numbers handed
-    /// round.
+    /// The fit of the inner zone's nodes: its working space and its cut among the processes.
     #[serde(skip)]
-    fit_x: Vec<Vec2>,
-    #[serde(skip)]
-    fit_weights: Vec<HatWeights>,
-    #[serde(skip)]
-    fit_v: Vec<Vec2>,
-    #[serde(skip)]
-    fit_some: Vec<usize>,
-    #[serde(skip)]
-    fit_wanted: Vec<bool>,
-    #[serde(skip)]
-    node_v: Vec<Vec2>,
+    fit: InnerFit,
+    /// The numbers the fit hands round.
     #[serde(skip)]
     fit_send: Vec<f64>,
     #[serde(skip)]
     fit_all: Vec<f64>,
-    #[serde(skip)]
-    scratch: Vec<usize>,
-    /// With several processes: rank r fits the inner nodes `fit_bounds[r]..fit_bounds[r + 1]`
-    /// (indices into `inner_nodes`, cut where the atoms that reach them are evened out; made at
-    /// the first fit), and the processes.
-    #[serde(skip)]
-    fit_bounds: Vec<usize>,
-    /// The heights of this process's lowest and highest fitted node, Å (all heights with one
-    /// process, or where the grid wraps in y; made with `fit_bounds`).
-    #[serde(skip)]
-    fit_heights: (f64, f64),
     #[serde(skip)]
     comm: Option<std::sync::Arc<dyn nanoindent_core::comm::Comm>>,
     /// Atom positions at the last `window` continuum steps (oldest first), and the atoms' mean
@@ -419,20 +393,11 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
         inner_nodes,
         averaging: c.velocity_averaging,
         neighbour_radius_a: c.averaging_radius_a.unwrap_or(1.2 * geo.r0_a),
-        averager: VelocityAverager::default(),
         v_old: vec![Vec2::ZERO; n_nodes],
         v_new: vec![Vec2::ZERO; n_nodes],
-        node_v: vec![Vec2::ZERO; n_nodes],
-        scratch: Vec::new(),
-        fit_x: Vec::new(),
-        fit_weights: Vec::new(),
-        fit_v: Vec::new(),
-        fit_some: Vec::new(),
-        fit_wanted: Vec::new(),
+        fit: InnerFit::default(),
         fit_send: Vec::new(),
         fit_all: Vec::new(),
-        fit_bounds: Vec::new(),
-        fit_heights: (f64::MIN, f64::MAX),
         comm: None,
         fit_m: vec![md.sys.atoms.mass_amu; n_fit],
         history: std::collections::VecDeque::new(),
@@ -476,8 +441,7 @@ impl Coupling {
             if self.history.len() == self.window { self.history.pop_front() } else { None }.unwrap_or_default();
         snapshot.clone_from(&atoms.x);
         self.history.push_back(snapshot);
-        self.weigh_driven_atoms(atoms, scope);
-        self.fit_inner_nodes(atoms);
+        self.weigh_and_fit(atoms, scope);
         if let Some(dd) = self.dd.as_mut() {
             // the continuum carries û = u − ũ: the inner nodes follow the atoms less the change
             // of the dislocations' ũ there; the surface and the fixed bottom get their
@@ -610,126 +574,93 @@ impl Coupling {
     }
 
     /// The grid functions at the driven atoms that `scope` keeps (at all of them at the first
-    /// step of a shared continuum, whose read nodes are flagged from all), for the MD steps up
-    /// to the next continuum step; with a shared continuum, the nodes they read that are not
-    /// flagged in `drive_unflagged` (in increasing order).
-    fn weigh_driven_atoms(&mut self, atoms: &Atoms, scope: &AtomScope) {
-        let (g, offset) = (&self.solver.grid, self.offset);
-        let share = self.solver.share.as_ref();
+    /// step of a shared continuum, whose read nodes are flagged from all), written into
+    /// `weights` for the MD steps up to the next continuum step; with a shared continuum, the
+    /// nodes they read that are not flagged, into `unflagged` (in increasing order).
+    ///
+    /// A function of the driven atoms (`outer`, then `band`) and of the grid alone, so that it
+    /// may run beside the fit.
+    #[allow(clippy::too_many_arguments)]
+    fn weigh_driven_atoms(
+        solver: &Solver,
+        offset: Vec2,
+        outer: &[usize],
+        band: &[usize],
+        atoms: &Atoms,
+        scope: &AtomScope,
+        weights: &mut Vec<HatWeights>,
+        unflagged: &mut Vec<u32>,
+    ) {
+        let g = &solver.grid;
+        let share = solver.share.as_ref();
         let all = scope.is_all() || share.is_some_and(|s| s.read_nodes().len() != g.node_count());
         // (written in place, and for an atom left out its count alone: the weights of a count
         // are all that is read)
-        self.drive_weights.resize(self.outer.len() + self.band.len(), HatWeights::default());
-        self.drive_weights
-            .par_iter_mut()
-            .zip(self.outer.par_iter().chain(self.band.par_iter()))
-            .with_min_len(256)
-            .for_each(
-                |(w, &k)| if all || scope.keeps(k) { g.hat_weights_into(atoms.x[k] + offset, w) } else { w.1 = 0 },
-            );
-        self.drive_unflagged.clear();
+        weights.resize(outer.len() + band.len(), HatWeights::default());
+        weights.par_iter_mut().zip(outer.par_iter().chain(band.par_iter())).with_min_len(256).for_each(|(w, &k)| {
+            if all || scope.keeps(k) { g.hat_weights_into(atoms.x[k] + offset, w) } else { w.1 = 0 }
+        });
+        unflagged.clear();
         if let Some(share) = share {
             let flags = share.read_nodes();
             let flagged = |n: usize| flags.get(n).copied().unwrap_or(false);
-            for (w, count) in &self.drive_weights {
-                self.drive_unflagged.extend(w[..*count].iter().filter(|&&(n, _)| !flagged(n)).map(|&(n, _)| n as u32));
+            for (w, count) in weights.iter() {
+                unflagged.extend(w[..*count].iter().filter(|&&(n, _)| !flagged(n)).map(|&(n, _)| n as u32));
             }
-            self.drive_unflagged.sort_unstable();
-            self.drive_unflagged.dedup();
+            unflagged.sort_unstable();
+            unflagged.dedup();
         }
     }
 
-    /// The inner zone's nodes take the velocity field of the fit atoms
-    /// ([`fit_nodes`] of their mean velocities `step_v`, averaged over neighbours if on). With
-    /// several processes each fits a range of the nodes (from the atoms that reach them alone,
-    /// so it averages those alone) and they hand the values round: the same bits as one process.
-    fn fit_inner_nodes(&mut self, atoms: &Atoms) {
-        let g = &self.solver.grid;
-        let offset = self.offset;
-        self.fit_x.clear();
-        self.fit_x.extend(self.fit_atoms.iter().map(|&k| atoms.x[k] + offset));
-        let (rank, size) = self.comm.as_ref().map_or((0, 1), |c| (c.rank(), c.size()));
-        let new_cut = self.fit_bounds.len() != size + 1;
-        // the grid functions of the atoms that may reach this process's nodes: those within
-        // two cells of their level from the nodes' heights (a cell's hats, a transitional
-        // node's share given to its coarser neighbours, reach no farther)
-        let (low, high) = if new_cut { (f64::MIN, f64::MAX) } else { self.fit_heights };
-        let may_reach = |x: Vec2| {
-            let h = g.levels[g.level_at(x)].shape.h;
-            x.y > low - 2.0 * h && x.y < high + 2.0 * h
+    /// The grid functions at the driven atoms ([`Coupling::weigh_driven_atoms`]); the inner
+    /// zone's nodes take the velocity field of the fit atoms ([`InnerFit::velocities`]). The
+    /// weights and the fit do not depend on each other: with one process they run side by side,
+    /// so that each one's serial stretches and short loops overlap the other's work (with the
+    /// same bits: each computes what it would alone).
+    fn weigh_and_fit(&mut self, atoms: &Atoms, scope: &AtomScope) {
+        let comm = self.comm.as_deref();
+        let fit = FitInputs {
+            grid: &self.solver.grid,
+            offset: self.offset,
+            atoms: &self.fit_atoms,
+            masses: &self.fit_m,
+            velocities: &self.step_v,
+            inner_nodes: &self.inner_nodes,
+            averaging: self.averaging.then_some(self.neighbour_radius_a),
+            rank_and_size: comm.map_or((0, 1), |c| (c.rank(), c.size())),
         };
-        self.fit_weights.resize(self.fit_x.len(), HatWeights::default());
-        self.fit_weights
-            .par_iter_mut()
-            .zip(self.fit_x.par_iter())
-            .with_min_len(256)
-            .for_each(|(w, &x)| if may_reach(x) { g.hat_weights_into(x, w) } else { w.1 = 0 });
-        if new_cut {
-            // (the cut from the atoms that reach each node, the same on every process)
-            let mut reached = vec![0u64; g.node_count()];
-            for (w, count) in &self.fit_weights {
-                for &(n, w) in &w[..*count] {
-                    reached[n] += u64::from(w > 0.0);
-                }
-            }
-            let work: Vec<u64> = self.inner_nodes.iter().map(|&n| reached[n]).collect();
-            self.fit_bounds = nanoindent_core::partition::balanced_cut(&work, size, |_| 0);
-            let mine = &self.inner_nodes[self.fit_bounds[rank]..self.fit_bounds[rank + 1]];
-            let heights = mine.iter().map(|&n| g.node_position(n).y);
-            self.fit_heights = if mine.is_empty() {
-                (f64::MAX, f64::MIN)
-            } else if size == 1 || g.levels[0].shape.periodic[1] {
-                (f64::MIN, f64::MAX)
-            } else {
-                (heights.clone().fold(f64::MAX, f64::min), heights.fold(f64::MIN, f64::max))
-            };
-            self.fit_wanted.clear();
-            self.fit_wanted.resize(g.node_count(), false);
-            for &n in mine {
-                self.fit_wanted[n] = true;
-            }
-        }
-        let mine = self.fit_bounds[rank]..self.fit_bounds[rank + 1];
-        let wanted = &self.fit_wanted;
-        let reaches = |(w, count): &HatWeights| w[..*count].iter().any(|&(n, w)| w > 0.0 && wanted[n]);
-        self.fit_some.clear();
-        self.fit_some.extend((0..self.fit_atoms.len()).filter(|&a| reaches(&self.fit_weights[a])));
-        self.fit_v.resize(self.fit_atoms.len(), Vec2::ZERO);
-        if self.averaging {
-            let radius = self.neighbour_radius_a;
-            let avg = self.averager.average_some(&atoms.x, &self.step_v, &self.fit_atoms, radius, &self.fit_some);
-            for (&a, &u) in self.fit_some.iter().zip(avg) {
-                self.fit_v[a] = u;
-            }
+        let (weights, unflagged) = (&mut self.drive_weights, &mut self.drive_unflagged);
+        let (solver, offset, outer, band) = (&self.solver, self.offset, &self.outer, &self.band);
+        let mut weigh = || Self::weigh_driven_atoms(solver, offset, outer, band, atoms, scope, weights, unflagged);
+        if comm.is_none() {
+            rayon::join(weigh, || self.fit.velocities(&fit, atoms));
         } else {
-            for &a in &self.fit_some {
-                self.fit_v[a] = self.step_v[self.fit_atoms[a]];
-            }
+            weigh();
+            self.fit.velocities(&fit, atoms);
         }
-        let (x, v, m, w) = (&self.fit_x, &self.fit_v, &self.fit_m, &self.fit_weights);
-        let fitted = self.fit_some.iter().map(|&a| (x[a], v[a], m[a], &w[a]));
-        let nodes = fit_nodes(g, fitted, |n| wanted[n], &mut self.scratch);
-        self.node_v.resize(g.node_count(), Vec2::ZERO);
-        for &n in &self.inner_nodes[mine.clone()] {
-            self.node_v[n] = Vec2::ZERO;
-        }
-        for &(n, u) in &nodes {
-            self.node_v[n] = u;
-        }
+        self.set_inner_nodes();
+    }
+
+    /// The inner zone's nodes take the fitted velocities of [`InnerFit::velocities`]: with
+    /// several processes, each one's nodes handed round (with each one's count of
+    /// `drive_unflagged`).
+    fn set_inner_nodes(&mut self) {
+        let f = &mut self.fit;
         let g = &mut self.solver.grid;
         if let Some(comm) = &self.comm {
             // (each rank's nodes in order, so the whole in the order of `inner_nodes`)
             // and, after each rank's, its count of `drive_unflagged`
-            let node_v = &self.node_v;
+            let mine = f.bounds[comm.rank()]..f.bounds[comm.rank() + 1];
+            let node_v = &f.node_v;
             self.fit_send.clear();
             self.fit_send.extend(self.inner_nodes[mine].iter().flat_map(|&n| node_v[n].to_array()));
             self.fit_send.push(self.drive_unflagged.len() as f64);
-            let counts: Vec<usize> = self.fit_bounds.windows(2).map(|b| 2 * (b[1] - b[0]) + 1).collect();
+            let counts: Vec<usize> = f.bounds.windows(2).map(|b| 2 * (b[1] - b[0]) + 1).collect();
             self.fit_all.resize(counts.iter().sum(), 0.0);
             comm.all_gather(&self.fit_send, &counts, &mut self.fit_all);
             self.drive_unflagged_counts.clear();
             let mut at = 0;
-            for (b, &c) in self.fit_bounds.windows(2).zip(&counts) {
+            for (b, &c) in f.bounds.windows(2).zip(&counts) {
                 let (values, count) = self.fit_all[at..at + c].split_at(c - 1);
                 for (&n, u) in self.inner_nodes[b[0]..b[1]].iter().zip(values.chunks_exact(2)) {
                     g.fixed_velocity[n] = Vec2::new(u[0], u[1]);
@@ -739,7 +670,7 @@ impl Coupling {
             }
         } else {
             for &n in &self.inner_nodes {
-                g.fixed_velocity[n] = self.node_v[n];
+                g.fixed_velocity[n] = f.node_v[n];
             }
         }
     }
@@ -749,7 +680,7 @@ impl Coupling {
     /// if it can; false (each process runs all of the continuum) with discrete dislocations,
     /// whose fields read the whole continuum.
     pub fn share_continuum(&mut self, comm: std::sync::Arc<dyn nanoindent_core::comm::Comm>) -> bool {
-        self.fit_bounds.clear();
+        self.fit.bounds.clear();
         self.comm = (comm.size() > 1).then(|| comm.clone());
         self.dd.is_none() && self.solver.share_among(comm)
     }
@@ -1194,6 +1125,132 @@ pub fn add_field(
 /// The continuum's velocity from grid-function weights with the node velocities `v_old` at the
 /// start of the current continuum step and with `v_new` at its end, Å/ps (`drive` interpolates
 /// between the two).
+/// What the fit of the inner zone's nodes reads.
+struct FitInputs<'a> {
+    /// The continuum's grid.
+    grid: &'a Grid,
+    /// Position of the MD frame's origin in the workpiece frame, Å.
+    offset: Vec2,
+    /// The fit atoms, and their masses (amu) and mean velocities over the last continuum step
+    /// (Å/ps; per atom of the MD model).
+    atoms: &'a [usize],
+    masses: &'a [f64],
+    velocities: &'a [Vec2],
+    /// The inner zone's nodes.
+    inner_nodes: &'a [usize],
+    /// The radius of the neighbour average (Å), if the velocities are averaged.
+    averaging: Option<f64>,
+    /// This process's rank and the number of processes.
+    rank_and_size: (usize, usize),
+}
+
+/// The fit of the inner zone's nodes to the fit atoms' velocities: its working space, and its
+/// cut among the processes.
+#[derive(Default)]
+struct InnerFit {
+    /// The neighbour search of the velocity average, kept between continuum steps.
+    averager: VelocityAverager,
+    /// Per fit atom: position in the workpiece frame (Å), grid functions, velocity (Å/ps).
+    x: Vec<Vec2>,
+    weights: Vec<HatWeights>,
+    v: Vec<Vec2>,
+    /// The fit atoms this process fits from.
+    some: Vec<usize>,
+    /// Per node: whether this process fits it (made with `bounds`), and the fitted
+    /// velocities (Å/ps).
+    wanted: Vec<bool>,
+    node_v: Vec<Vec2>,
+    /// Working space of `fit_nodes`.
+    scratch: Vec<usize>,
+    /// With several processes: rank r fits the inner nodes `bounds[r]..bounds[r + 1]`
+    /// (indices into `inner_nodes`, cut where the atoms that reach them are evened out; made at
+    /// the first fit).
+    bounds: Vec<usize>,
+    /// The heights of this process's lowest and highest fitted node, Å (all heights with one
+    /// process, or where the grid wraps in y; made with `bounds`).
+    heights: (f64, f64),
+}
+
+impl InnerFit {
+    /// The fitted velocities of this process's inner nodes into `node_v` (Å/ps; the others of
+    /// its nodes at rest): [`fit_nodes`] of the fit atoms' mean velocities, averaged over
+    /// neighbours if on (`atoms`: the MD model's). With several processes each fits a range of
+    /// the nodes from the atoms that reach them alone (so it averages those alone), and
+    /// [`Coupling::set_inner_nodes`] hands the values round: the same bits as one process.
+    fn velocities(&mut self, inp: &FitInputs, atoms: &Atoms) {
+        let (g, offset) = (inp.grid, inp.offset);
+        self.x.clear();
+        self.x.extend(inp.atoms.iter().map(|&k| atoms.x[k] + offset));
+        let (rank, size) = inp.rank_and_size;
+        let new_cut = self.bounds.len() != size + 1;
+        // the grid functions of the atoms that may reach this process's nodes: those within
+        // two cells of their level from the nodes' heights (a cell's hats, a transitional
+        // node's share given to its coarser neighbours, reach no farther)
+        let (low, high) = if new_cut { (f64::MIN, f64::MAX) } else { self.heights };
+        let may_reach = |x: Vec2| {
+            let h = g.levels[g.level_at(x)].shape.h;
+            x.y > low - 2.0 * h && x.y < high + 2.0 * h
+        };
+        self.weights.resize(self.x.len(), HatWeights::default());
+        self.weights
+            .par_iter_mut()
+            .zip(self.x.par_iter())
+            .with_min_len(256)
+            .for_each(|(w, &x)| if may_reach(x) { g.hat_weights_into(x, w) } else { w.1 = 0 });
+        if new_cut {
+            // (the cut from the atoms that reach each node, the same on every process)
+            let mut reached = vec![0u64; g.node_count()];
+            for (w, count) in &self.weights {
+                for &(n, w) in &w[..*count] {
+                    reached[n] += u64::from(w > 0.0);
+                }
+            }
+            let work: Vec<u64> = inp.inner_nodes.iter().map(|&n| reached[n]).collect();
+            self.bounds = nanoindent_core::partition::balanced_cut(&work, size, |_| 0);
+            let mine = &inp.inner_nodes[self.bounds[rank]..self.bounds[rank + 1]];
+            let heights = mine.iter().map(|&n| g.node_position(n).y);
+            self.heights = if mine.is_empty() {
+                (f64::MAX, f64::MIN)
+            } else if size == 1 || g.levels[0].shape.periodic[1] {
+                (f64::MIN, f64::MAX)
+            } else {
+                (heights.clone().fold(f64::MAX, f64::min), heights.fold(f64::MIN, f64::max))
+            };
+            self.wanted.clear();
+            self.wanted.resize(g.node_count(), false);
+            for &n in mine {
+                self.wanted[n] = true;
+            }
+        }
+        let mine = self.bounds[rank]..self.bounds[rank + 1];
+        let wanted = &self.wanted;
+        let reaches = |(w, count): &HatWeights| w[..*count].iter().any(|&(n, w)| w > 0.0 && wanted[n]);
+        self.some.clear();
+        self.some.extend((0..inp.atoms.len()).filter(|&a| reaches(&self.weights[a])));
+        self.v.resize(inp.atoms.len(), Vec2::ZERO);
+        if let Some(radius) = inp.averaging {
+            let avg = self.averager.average_some(&atoms.x, inp.velocities, inp.atoms, radius, &self.some);
+            for (&a, &u) in self.some.iter().zip(avg) {
+                self.v[a] = u;
+            }
+        } else {
+            for &a in &self.some {
+                self.v[a] = inp.velocities[inp.atoms[a]];
+            }
+        }
+        let (x, v, m, w) = (&self.x, &self.v, inp.masses, &self.weights);
+        let fitted = self.some.iter().map(|&a| (x[a], v[a], m[a], &w[a]));
+        let nodes = fit_nodes(g, fitted, |n| wanted[n], &mut self.scratch);
+        self.node_v.resize(g.node_count(), Vec2::ZERO);
+        for &n in &inp.inner_nodes[mine] {
+            self.node_v[n] = Vec2::ZERO;
+        }
+        for &(n, u) in &nodes {
+            self.node_v[n] = u;
+        }
+    }
+}
+
 fn grid_velocity_ends(v_old: &[Vec2], v_new: &[Vec2], (weights, count): &HatWeights) -> [Vec2; 2] {
     weights[..*count].iter().fold([Vec2::ZERO; 2], |[a, b], &(n, w)| [a + v_old[n] * w, b + v_new[n] * w])
 }
@@ -1253,12 +1310,12 @@ mod tests {
         c.step_v.clone_from(&model.sys.atoms.v);
         c.comm = comm;
         // (the first fit cuts the nodes among the processes, the second one uses the cut)
-        c.fit_inner_nodes(&model.sys.atoms);
+        c.weigh_and_fit(&model.sys.atoms, &AtomScope::ALL);
         for &n in &c.inner_nodes {
             c.solver.grid.fixed_velocity[n] = Vec2::splat(f64::NAN);
         }
-        c.fit_inner_nodes(&model.sys.atoms);
-        (c.inner_nodes.iter().map(|&n| c.solver.grid.fixed_velocity[n]).collect(), c.fit_some.len())
+        c.weigh_and_fit(&model.sys.atoms, &AtomScope::ALL);
+        (c.inner_nodes.iter().map(|&n| c.solver.grid.fixed_velocity[n]).collect(), c.fit.some.len())
     }
 
     /// The atoms' positions and velocities of the small model at thermal velocities after 30

@@ -260,16 +260,19 @@ impl VelocityAverager {
             self.searches += 1;
         }
         // bins of the radius from the box of all the atoms, the candidates alone in them
-        let lo = x.par_iter().with_min_len(4096).copied().reduce(|| Vec2::splat(f64::MAX), Vec2::min);
-        let hi = x.par_iter().with_min_len(4096).copied().reduce(|| Vec2::splat(f64::MIN), Vec2::max);
+        // (minima and maxima are exact in any order)
+        let (lo, hi) = x
+            .par_iter()
+            .with_min_len(4096)
+            .map(|&p| (p, p))
+            .reduce(|| (Vec2::splat(f64::MAX), Vec2::splat(f64::MIN)), |a, b| (a.0.min(b.0), a.1.max(b.1)));
         let nb = floor2((hi - lo) / radius_a);
         let (nx, ny) = (nb.x as usize + 1, nb.y as usize + 1);
         let bin = |p: Vec2| {
             let b = floor2((p - lo) / radius_a);
             (b.x as usize).min(nx - 1) + nx * (b.y as usize).min(ny - 1)
         };
-        self.bin_of.clear();
-        self.bin_of.extend(self.candidates.iter().map(|&a| bin(x[a])));
+        self.candidates.par_iter().with_min_len(1024).map(|&a| bin(x[a])).collect_into_vec(&mut self.bin_of);
         self.start.clear();
         self.start.resize(nx * ny + 1, 0);
         for &b in &self.bin_of {

@@ -278,8 +278,16 @@ impl Solver {
         if self.grid.levels.len() == 1 {
             return 0;
         }
+        // (looked for in parallel first: most steps split none)
+        let (grid, pts) = (&self.grid, &self.points);
+        let any_enters = pts
+            .level
+            .par_iter()
+            .zip(pts.x.par_iter())
+            .with_min_len(POINT_CHUNK)
+            .any(|(&level, &x)| (level as usize) < grid.level_at(x));
         let (mut p, mut splits) = (0, 0);
-        while p < self.points.len() {
+        while any_enters && p < self.points.len() {
             if (self.points.level[p] as usize) < self.grid.level_at(self.points.x[p]) {
                 self.points.split(p);
                 splits += 1;
@@ -471,14 +479,19 @@ impl Solver {
         let current = self.share.as_ref().map(|s| &s.current[..]);
         // each point's bucket (`u32::MAX`: none), looked up once
         let mut bucket = std::mem::take(&mut st.bucket_of_point);
-        bucket.clear();
-        bucket.extend(self.stencils.iter().enumerate().map(|(p, s)| {
-            if s.irregular == REGULAR && current.is_none_or(|c| c[p]) {
-                Stripes::bucket(&st.levels, levels, s.level as usize, s.first[1]) as u32
-            } else {
-                u32::MAX
-            }
-        }));
+        let stripe_levels = &st.levels;
+        self.stencils
+            .par_iter()
+            .with_min_len(POINT_CHUNK)
+            .enumerate()
+            .map(|(p, s)| {
+                if s.irregular == REGULAR && current.is_none_or(|c| c[p]) {
+                    Stripes::bucket(stripe_levels, levels, s.level as usize, s.first[1]) as u32
+                } else {
+                    u32::MAX
+                }
+            })
+            .collect_into_vec(&mut bucket);
         let mut offsets = std::mem::take(&mut st.offsets);
         offsets.clear();
         offsets.resize(buckets + 1, 0);
