@@ -1122,9 +1122,6 @@ pub fn add_field(
     }
 }
 
-/// The continuum's velocity from grid-function weights with the node velocities `v_old` at the
-/// start of the current continuum step and with `v_new` at its end, Å/ps (`drive` interpolates
-/// between the two).
 /// What the fit of the inner zone's nodes reads.
 struct FitInputs<'a> {
     /// The continuum's grid.
@@ -1251,6 +1248,9 @@ impl InnerFit {
     }
 }
 
+/// The continuum's velocity from grid-function weights with the node velocities `v_old` at the
+/// start of the current continuum step and with `v_new` at its end, Å/ps (`drive` interpolates
+/// between the two).
 fn grid_velocity_ends(v_old: &[Vec2], v_new: &[Vec2], (weights, count): &HatWeights) -> [Vec2; 2] {
     weights[..*count].iter().fold([Vec2::ZERO; 2], |[a, b], &(n, w)| [a + v_old[n] * w, b + v_new[n] * w])
 }
