@@ -311,7 +311,7 @@ impl ContinuumModel {
         }
         self.solver.step(self.dt_ps);
         if let Some(dd) = &mut self.dd {
-            dd.superposition.hat_stress(&self.solver, &dd.set, &mut dd.query, &mut dd.hat);
+            dd.superposition.hat_stress(&mut self.solver, &dd.set, &mut dd.query, &mut dd.hat);
             let e = dd.set.step(self.time_ps, self.dt_ps, &dd.hat, &dd.mobility, &dd.body);
             dd.totals.exits += e.exits;
             dd.totals.annihilations += e.annihilations;

@@ -513,7 +513,7 @@ impl Coupling {
         if let Some(dd) = self.dd.as_mut() {
             // glide; a dislocation that would enter the MD region is held at its border, and
             // with a detection band handed to the atoms at the next check (`return_held`)
-            dd.superposition.hat_stress(&self.solver, &dd.set, &mut dd.query, &mut dd.hat);
+            dd.superposition.hat_stress(&mut self.solver, &dd.set, &mut dd.query, &mut dd.hat);
             // (positions by id: the step may remove annihilated pairs and add new dipoles)
             self.scratch_at.clear();
             self.scratch_at.extend(dd.set.list.iter().map(|d| (d.id, d.x)));
@@ -677,12 +677,19 @@ impl Coupling {
 
     /// Shares the work of the continuum side among the processes of `comm` from here on: the
     /// fit of the inner zone's nodes always, and the continuum itself ([`Solver::share_among`])
-    /// if it can; false (each process runs all of the continuum) with discrete dislocations,
-    /// whose fields read the whole continuum.
+    /// if it can (false: each process runs all of the continuum). With discrete dislocations
+    /// the σ̂ at their cores comes from the nodes' owners (`Solver::stresses_at`), every process
+    /// knows the masses of the superposition's fixed nodes (`Solver::hand_over_nodes`), and a
+    /// passing's field goes to every point on every process (`add_field`).
     pub fn share_continuum(&mut self, comm: std::sync::Arc<dyn nanoindent_core::comm::Comm>) -> bool {
         self.fit.bounds.clear();
         self.comm = (comm.size() > 1).then(|| comm.clone());
-        self.dd.is_none() && self.solver.share_among(comm)
+        let shared = self.solver.share_among(comm);
+        if shared && let Some(dd) = &self.dd {
+            let fixed = dd.superposition.fixed_node_flags(&self.solver);
+            self.solver.hand_over_nodes(&fixed);
+        }
+        shared
     }
 
     /// Moves the outer-zone atoms over MD step `step` of `dt_ps` with the grid velocity at their
@@ -1102,24 +1109,26 @@ fn flag_with_neighbours(grid: &nanoindent_gimp::Grid, n: usize, flags: &mut [boo
 
 /// Adds an elastic field to the material points of `solver`: each point is moved by
 /// `displacement` (Å) at its position and takes `stress` there (eV/Å²) and the strain of it (the
-/// deformation gradient takes the strain, a small rotation is left out).
+/// deformation gradient takes the strain, a small rotation is left out). With a shared
+/// continuum every process adds it to every point ([`Solver::edit_points`]).
 pub fn add_field(
     solver: &mut Solver,
     displacement: impl Fn(Vec2) -> Vec2,
     stress: impl Fn(Vec2) -> nanoindent_core::Sym2,
 ) {
     let mat = solver.material;
-    let p = &mut solver.points;
-    for k in 0..p.len() {
-        let x = p.x[k];
-        let sigma = stress(x);
-        let eps = mat.strain_of(sigma);
-        p.x[k] += displacement(x);
-        p.stress[k] += sigma;
-        p.strain[k] += eps;
-        p.def_grad[k] += eps.to_mat2();
-        p.area[k] = p.def_grad[k].determinant() * p.area0[k];
-    }
+    solver.edit_points(|p| {
+        for k in 0..p.len() {
+            let x = p.x[k];
+            let sigma = stress(x);
+            let eps = mat.strain_of(sigma);
+            p.x[k] += displacement(x);
+            p.stress[k] += sigma;
+            p.strain[k] += eps;
+            p.def_grad[k] += eps.to_mat2();
+            p.area[k] = p.def_grad[k].determinant() * p.area0[k];
+        }
+    });
 }
 
 /// What the fit of the inner zone's nodes reads.

@@ -1,7 +1,8 @@
 //! MPI runs (`cargo test --release --features mpi`; needs `mpirun` of Open MPI): the same scenario
-//! serially, with threads and with 2 and 3 MPI processes writes the same files, and a checkpoint
-//! written by an MPI run restarts serially with the same result; likewise without discrete
-//! dislocations, where the processes share the continuum's points and nodes too.
+//! serially, with threads and with 2 and 3 MPI processes (which share the continuum's points and
+//! nodes, its discrete dislocations included) writes the same files, and a checkpoint written by
+//! an MPI run restarts serially with the same result; likewise without discrete dislocations,
+//! with frames and checkpoints every 2 ps.
 #![cfg(feature = "mpi")]
 
 use std::path::{Path, PathBuf};
@@ -79,10 +80,17 @@ fn serial_threads_and_two_and_three_processes_write_the_same_files_and_a_checkpo
         run_into(&out, ranks, None, &CHECKPOINTS, Some(&scratch));
         let s: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
         assert_eq!(s["processes"], ranks, "the run did not see its {ranks} processes");
+        assert_eq!(s["continuum_shared"], true, "{ranks} processes: the continuum was not shared");
         others.push(out);
     }
+    let frames = std::fs::read_dir(&serial)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .filter(|n| n.starts_with("points_"));
+    let files: Vec<String> = FILES.iter().map(|f| f.to_string()).chain(frames).collect();
+    assert!(files.len() > FILES.len() + 3, "point frames: {files:?}");
     let same_files = |dir: &Path, what: &str| {
-        for f in FILES {
+        for f in &files {
             assert!(
                 std::fs::read(dir.join(f)).unwrap() == std::fs::read(serial.join(f)).unwrap(),
                 "{f} of {} ({what}) differs from the serial run",

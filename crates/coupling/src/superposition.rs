@@ -161,6 +161,17 @@ impl Superposition {
         self.contact_u = followed;
     }
 
+    /// The fixed nodes it drives where they carry material, as one flag per node of `solver`'s
+    /// grid (for a shared continuum, whose processes must all know their masses:
+    /// `Solver::hand_over_nodes`).
+    pub fn fixed_node_flags(&self, solver: &Solver) -> Vec<bool> {
+        let mut flags = vec![false; solver.grid.node_count()];
+        for &(n, _) in &self.fixed {
+            flags[n as usize] = true;
+        }
+        flags
+    }
+
     /// Records that the correction field at the fixed nodes that carry material has been moved
     /// by `by(x)` (Å, at the node's position x) without the nodes' help, as when the material
     /// points take over or give up a dislocation's field at once: the nodes then drive û
@@ -177,11 +188,11 @@ impl Superposition {
     }
 
     /// The hat stress at the points where the dislocations need it (`Dislocations::query_points`),
-    /// from the grid of the last step.
-    pub fn hat_stress(&self, solver: &Solver, dd: &Dislocations, query: &mut Vec<Vec2>, out: &mut Vec<Sym2>) {
+    /// from the grid of the last step ([`Solver::stresses_at`]: with a shared continuum, from
+    /// the nodes' owners, on every process at once).
+    pub fn hat_stress(&self, solver: &mut Solver, dd: &Dislocations, query: &mut Vec<Vec2>, out: &mut Vec<Sym2>) {
         dd.query_points(query);
-        out.clear();
-        out.extend(query.iter().map(|&x| solver.stress_at(x)));
+        solver.stresses_at(query, out);
     }
 }
 

@@ -459,27 +459,40 @@ impl ContinuumShare {
     /// Hands the values of `nodes` (the same list on every process) from their owners to all,
     /// in `values` (one per node of the grid).
     pub fn share_node_values(&mut self, nodes: &[u32], values: &mut [nanoindent_core::Vec2]) {
+        let mut numbers: Vec<f64> = nodes.iter().flat_map(|&n| values[n as usize].to_array()).collect();
+        self.share_node_numbers(nodes, 2, &mut numbers);
+        for (&n, v) in nodes.iter().zip(numbers.chunks_exact(2)) {
+            values[n as usize] = nanoindent_core::Vec2::new(v[0], v[1]);
+        }
+    }
+
+    /// Hands `width` numbers per node of `nodes` (the same list on every process) from their
+    /// owners to all: `numbers` holds them in the order of `nodes`, and the entries of the nodes
+    /// another process owns are replaced by its numbers (a node every process computes keeps
+    /// this process's).
+    pub fn share_node_numbers(&mut self, nodes: &[u32], width: usize, numbers: &mut [f64]) {
+        assert_eq!(numbers.len(), nodes.len() * width, "{width} numbers per node");
         let owners: Vec<u32> = nodes.iter().map(|&n| self.node_owner[n as usize]).collect();
         let rank = self.rank as u32;
         self.send.clear();
-        for (&n, &q) in nodes.iter().zip(&owners) {
+        for (e, &q) in numbers.chunks_exact(width).zip(&owners) {
             if q == rank {
-                self.send.extend([values[n as usize].x, values[n as usize].y]);
+                self.send.extend_from_slice(e);
             }
         }
         for (r, c) in self.counts.iter_mut().enumerate() {
-            *c = 2 * owners.iter().filter(|&&q| q == r as u32).count();
+            *c = width * owners.iter().filter(|&&q| q == r as u32).count();
         }
         self.recv.resize(self.counts.iter().sum(), 0.0);
         self.comm.all_gather(&self.send, &self.counts, &mut self.recv);
         let mut at = 0;
         for r in 0..self.size as u32 {
-            for (&n, &q) in nodes.iter().zip(&owners) {
+            for (e, &q) in numbers.chunks_exact_mut(width).zip(&owners) {
                 if q == r {
                     if r != rank {
-                        values[n as usize] = nanoindent_core::Vec2::new(self.recv[at], self.recv[at + 1]);
+                        e.copy_from_slice(&self.recv[at..at + width]);
                     }
-                    at += 2;
+                    at += width;
                 }
             }
         }

@@ -678,19 +678,81 @@ impl Solver {
     /// The stress at `x` interpolated from the nodes (mass-weighted nodal averages of the point
     /// stresses of the last step, bilinear in the cell of the finest level at `x`, over the
     /// corners that carry mass), eV/Å²; zero where no node has mass. Needs
-    /// `track_nodal_stress`.
+    /// `track_nodal_stress`. With a share, right only where this process holds the nodes
+    /// around `x` exactly: [`Solver::stresses_at`] gives the numbers of one process everywhere.
     pub fn stress_at(&self, x: Vec2) -> Sym2 {
         let g = &self.grid;
         assert!(self.track_nodal_stress && !g.stress_mass.is_empty(), "stress_at needs track_nodal_stress");
-        let (weights, count) = g.hat_weights(x);
+        self.stress_from(x, |n| (g.mass[n], g.stress_mass[n]))
+    }
+
+    /// [`Solver::stress_at`] every place of `xs`, into `out` (eV/Å²). With a share, the nodes'
+    /// masses and stresses come from their owners, so that every process gets the numbers of
+    /// one process (every process of the share must call it with the same places at the same
+    /// step).
+    pub fn stresses_at(&mut self, xs: &[Vec2], out: &mut Vec<Sym2>) {
+        out.clear();
+        let Some(mut share) = self.share.take() else {
+            out.extend(xs.iter().map(|&x| self.stress_at(x)));
+            return;
+        };
+        let g = &self.grid;
+        assert!(self.track_nodal_stress && !g.stress_mass.is_empty(), "stresses_at needs track_nodal_stress");
+        let mut nodes: Vec<u32> = Vec::with_capacity(8 * xs.len());
+        for &x in xs {
+            let (weights, count) = g.hat_weights(x);
+            nodes.extend(weights[..count].iter().map(|&(n, _)| n as u32));
+        }
+        nodes.sort_unstable();
+        nodes.dedup();
+        let mut numbers: Vec<f64> = nodes
+            .iter()
+            .flat_map(|&n| {
+                let (m, s) = (g.mass[n as usize], g.stress_mass[n as usize]);
+                [m, s.xx, s.yy, s.xy]
+            })
+            .collect();
+        share.share_node_numbers(&nodes, 4, &mut numbers);
+        self.share = Some(share);
+        let node = |n: usize| {
+            let k = nodes.binary_search(&(n as u32)).expect("a node of the places");
+            let e = &numbers[4 * k..4 * k + 4];
+            (e[0], Sym2 { xx: e[1], yy: e[2], xy: e[3] })
+        };
+        out.extend(xs.iter().map(|&x| self.stress_from(x, node)));
+    }
+
+    /// The stress at `x` from the nodes' masses and mass-weighted stresses `node(n)` (see
+    /// [`Solver::stress_at`]).
+    fn stress_from(&self, x: Vec2, node: impl Fn(usize) -> (f64, Sym2)) -> Sym2 {
+        let (weights, count) = self.grid.hat_weights(x);
         let (mut sum, mut wsum) = (Sym2::ZERO, 0.0);
         for &(n, w) in &weights[..count] {
-            if g.mass[n] > self.mass_cutoff {
-                sum += g.stress_mass[n] * (w / g.mass[n]);
+            let (m, ms) = node(n);
+            if m > self.mass_cutoff {
+                sum += ms * (w / m);
                 wsum += w;
             }
         }
         if wsum > 0.0 { sum * (1.0 / wsum) } else { Sym2::ZERO }
+    }
+
+    /// Changes the points with `edit` (their state: a displacement, a stress added; not their
+    /// number). With a share every process must call it at the same step with the same
+    /// `edit`: every point's state is gathered first ([`Solver::synchronize_points`]), so that
+    /// each process edits all of them alike, and their places in the coming step are made
+    /// again from where the edit put them.
+    pub fn edit_points(&mut self, edit: impl FnOnce(&mut Points)) {
+        self.synchronize_points();
+        let n = self.points.len();
+        edit(&mut self.points);
+        assert_eq!(self.points.len(), n, "an edit keeps the points");
+        if let Some(mut share) = self.share.take() {
+            for p in 0..n {
+                share.next_place[p] = self.place_at(&share, self.points.x[p], self.points.level[p]);
+            }
+            self.share = Some(share);
+        }
     }
 
     /// The weights (global node, S_ip, ∇S_ip) of every point at the current positions, after
@@ -913,9 +975,8 @@ impl Solver {
     /// One step of `dt` ps.
     pub fn step(&mut self, dt: f64) {
         assert!(
-            self.share.is_none()
-                || (self.scheme == Scheme::Musl && self.indenter.is_none() && !self.track_nodal_stress),
-            "a shared continuum runs the MUSL scheme, without an indenter on the grid or nodal stresses"
+            self.share.is_none() || (self.scheme == Scheme::Musl && self.indenter.is_none()),
+            "a shared continuum runs the MUSL scheme, without an indenter on the grid"
         );
         self.refine_points();
         self.compute_stencils();
@@ -1196,11 +1257,12 @@ impl Solver {
 
     /// Shares the work of the coming steps among the processes of `comm` ([`ContinuumShare`],
     /// `docs/parallel.md`), with the same results as one process; returns false (and runs all
-    /// the work) when it cannot: with one process, another scheme than MUSL, a rigid indenter
-    /// on the grid, or the nodal stresses tracked.
+    /// the work) when it cannot: with one process, another scheme than MUSL, or a rigid
+    /// indenter on the grid. With the nodal stresses tracked, each process maps those of the
+    /// points it computes, and [`Solver::stresses_at`] reads them from the nodes' owners.
     pub fn share_among(&mut self, comm: std::sync::Arc<dyn Comm>) -> bool {
         self.share = None;
-        if comm.size() < 2 || self.scheme != Scheme::Musl || self.indenter.is_some() || self.track_nodal_stress {
+        if comm.size() < 2 || self.scheme != Scheme::Musl || self.indenter.is_some() {
             return false;
         }
         self.refine_points();
@@ -1224,6 +1286,16 @@ impl Solver {
         }
         self.share = Some(share);
         true
+    }
+
+    /// With a share: the nodes `nodes` flags (one flag per node) get their masses, momenta and
+    /// forces from their owners on every process after each nodal phase from the next step on,
+    /// for readers outside the solver that need them there (the superposition's fixed nodes,
+    /// which it drives where they carry mass). Without a share, nothing to do.
+    pub fn hand_over_nodes(&mut self, nodes: &[bool]) {
+        if let Some(share) = self.share.as_mut() {
+            share.hand_over_too(nodes);
+        }
     }
 
     /// The points' kinetic energy, eV ([`Points::kinetic_energy`]); with a share, of the

@@ -181,3 +181,109 @@ fn node_values_go_from_their_owners_to_all() {
     });
     assert!(results.windows(2).all(|w| w[0] == w[1]), "the processes disagree on the shared values");
 }
+
+/// Every point's numbers at the end and the stresses (`Solver::stresses_at`) at places across
+/// the grid after every step, of the swirling block with its nodal stresses tracked over
+/// `steps` steps; at step `edit_at` every point is moved by a smooth field of up to 3 Å and
+/// takes a stress ([`Solver::edit_points`]), as a dislocation passed into the continuum does.
+fn run_with_stresses(comm: Option<Arc<dyn Comm>>, steps: usize, edit_at: usize) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
+    let mut s = swirling_block();
+    s.track_nodal_stress = true;
+    if let Some(c) = comm {
+        assert!(s.share_among(c), "the block can be shared with its nodal stresses tracked");
+    }
+    // (inside, across the level interfaces and beyond the block's edges)
+    let places: Vec<Vec2> =
+        (0..23).flat_map(|i| (0..21).map(move |j| Vec2::new(-3.0 + 2.5 * i as f64, -3.0 + 2.4 * j as f64))).collect();
+    let dt = 0.4 * s.stable_dt();
+    let (mut stresses, mut out) = (Vec::new(), Vec::new());
+    for k in 0..steps {
+        if k == edit_at {
+            s.edit_points(|p| {
+                for q in 0..p.len() {
+                    let x = p.x[q];
+                    p.x[q] += Vec2::new(3.0 * (x.y / 13.0).sin(), 2.0 * (x.x / 7.0).cos());
+                    p.stress[q] += nanoindent_core::Sym2 { xx: 0.01 * x.x.sin(), yy: 0.0, xy: 0.02 * x.y.cos() };
+                }
+            });
+        }
+        s.step(dt);
+        s.stresses_at(&places, &mut out);
+        stresses.push(out.iter().flat_map(|t| [t.xx, t.yy, t.xy]).collect());
+    }
+    s.synchronize_points();
+    let points = (0..s.points.len())
+        .map(|p| {
+            let mut out = Vec::new();
+            s.points.pack(p, &mut out);
+            out
+        })
+        .collect();
+    (points, stresses)
+}
+
+#[test]
+fn shared_stresses_at_places_and_edited_points_are_the_bits_of_one_process() {
+    let (steps, edit_at) = (90, 40);
+    let serial = run_with_stresses(None, steps, edit_at);
+    let nonzero = serial.1.last().unwrap().iter().filter(|v| v.abs() > 1e-6).count();
+    assert!(nonzero > 500, "the places must see stress: {nonzero} nonzero components");
+    for size in [2, 3] {
+        let parts: Vec<_> = std::thread::scope(|sc| {
+            let handles: Vec<_> = ThreadGroup::new(size)
+                .into_iter()
+                .map(|c| sc.spawn(move || run_with_stresses(Some(Arc::new(c) as Arc<dyn Comm>), steps, edit_at)))
+                .collect();
+            handles.into_iter().map(|h| h.join().unwrap()).collect()
+        });
+        for (rank, r) in parts.iter().enumerate() {
+            for (k, (a, b)) in r.1.iter().zip(&serial.1).enumerate() {
+                assert!(a == b, "{size} processes, rank {rank}: stresses at the places after step {k}");
+            }
+            assert!(r.0 == serial.0, "{size} processes, rank {rank}: points");
+        }
+    }
+}
+
+/// The masses after each of `steps` steps at every third node of the taller block's upper part
+/// (far from the finer levels and the cut), on every process, those nodes handed over if
+/// `hand_over`.
+fn masses_up_top(comm: Option<Arc<dyn Comm>>, steps: usize, hand_over: bool) -> Vec<Vec<f64>> {
+    let mut s = block_with_rows_above(14);
+    if let Some(c) = comm {
+        assert!(s.share_among(c));
+    }
+    let nodes: Vec<usize> = (0..s.grid.node_count()).step_by(3).filter(|&n| s.grid.node_position(n).y > 70.0).collect();
+    assert!(nodes.len() > 20, "nodes up top: {}", nodes.len());
+    if hand_over {
+        let mut flags = vec![false; s.grid.node_count()];
+        nodes.iter().for_each(|&n| flags[n] = true);
+        s.hand_over_nodes(&flags);
+    }
+    let dt = 0.4 * s.stable_dt();
+    (0..steps)
+        .map(|_| {
+            s.step(dt);
+            nodes.iter().map(|&n| s.grid.mass[n]).collect()
+        })
+        .collect()
+}
+
+#[test]
+fn nodes_handed_over_have_their_masses_on_every_process() {
+    let steps = 20;
+    let serial = masses_up_top(None, steps, false);
+    for hand_over in [true, false] {
+        let parts: Vec<_> = std::thread::scope(|sc| {
+            let handles: Vec<_> = ThreadGroup::new(2)
+                .into_iter()
+                .map(|c| sc.spawn(move || masses_up_top(Some(Arc::new(c) as Arc<dyn Comm>), steps, hand_over)))
+                .collect();
+            handles.into_iter().map(|h| h.join().unwrap()).collect()
+        });
+        let all_serial = parts.iter().all(|p| *p == serial);
+        // (without the hand-over the process below holds none of those masses: the nodes are
+        // out of its points' reach)
+        assert_eq!(all_serial, hand_over, "with the hand-over: {hand_over}");
+    }
+}

@@ -68,7 +68,7 @@ fn run_dd(a: DdArgs) -> Result<()> {
         let t1 = Instant::now();
         s.step(dt);
         let t2 = Instant::now();
-        sup.hat_stress(&s, &dd, &mut query, &mut hat);
+        sup.hat_stress(&mut s, &dd, &mut query, &mut hat);
         dd.step(k as f64 * dt, dt, &hat, &mobility, &body);
         let t3 = Instant::now();
         t_gimp += (t2 - t1).as_secs_f64();
