@@ -94,15 +94,20 @@ fn run(comm: Option<Arc<dyn Comm>>, steps: usize, rows: usize, k: usize) -> Outc
             s.synchronize_points();
         }
     }
+    let points = every_point(&mut s);
+    (points, velocities, computed, velocity_only)
+}
+
+/// Every point's numbers (`Points::pack`), gathered from the processes that hold them.
+fn every_point(s: &mut Solver) -> Vec<Vec<f64>> {
     s.synchronize_points();
-    let points = (0..s.points.len())
+    (0..s.points.len())
         .map(|p| {
             let mut out = Vec::new();
             s.points.pack(p, &mut out);
             out
         })
-        .collect();
-    (points, velocities, computed, velocity_only)
+        .collect()
 }
 
 fn on_processes(size: usize, steps: usize, rows: usize, k: usize) -> Vec<Outcome> {
@@ -211,14 +216,7 @@ fn run_with_stresses(comm: Option<Arc<dyn Comm>>, steps: usize, edit_at: usize) 
         s.stresses_at(&places, &mut out);
         stresses.push(out.iter().flat_map(|t| [t.xx, t.yy, t.xy]).collect());
     }
-    s.synchronize_points();
-    let points = (0..s.points.len())
-        .map(|p| {
-            let mut out = Vec::new();
-            s.points.pack(p, &mut out);
-            out
-        })
-        .collect();
+    let points = every_point(&mut s);
     (points, stresses)
 }
 
