@@ -20,7 +20,7 @@
 const POINT_CHUNK: usize = 512;
 
 use crate::composite::{Weight, composite_weights, remapped_tensor_weights, within_one_level};
-use crate::grid::{Grid, Level, NODE_CHUNK, NodeKind};
+use crate::grid::{Grid, HatWeights, Level, NODE_CHUNK, NodeKind};
 use crate::material::{Hyperelastic, LinearElastic};
 use crate::points::{PACKED_LEN, Points};
 use crate::share::{ContinuumShare, EVERYWHERE};
@@ -683,7 +683,7 @@ impl Solver {
     pub fn stress_at(&self, x: Vec2) -> Sym2 {
         let g = &self.grid;
         assert!(self.track_nodal_stress && !g.stress_mass.is_empty(), "stress_at needs track_nodal_stress");
-        self.stress_from(x, |n| (g.mass[n], g.stress_mass[n]))
+        self.stress_from(&g.hat_weights(x), |n| (g.mass[n], g.stress_mass[n]))
     }
 
     /// [`Solver::stress_at`] every place of `xs`, into `out` (eV/Å²). With a share, the nodes'
@@ -698,11 +698,9 @@ impl Solver {
         };
         let g = &self.grid;
         assert!(self.track_nodal_stress && !g.stress_mass.is_empty(), "stresses_at needs track_nodal_stress");
-        let mut nodes: Vec<u32> = Vec::with_capacity(8 * xs.len());
-        for &x in xs {
-            let (weights, count) = g.hat_weights(x);
-            nodes.extend(weights[..count].iter().map(|&(n, _)| n as u32));
-        }
+        let weights: Vec<HatWeights> = xs.iter().map(|&x| g.hat_weights(x)).collect();
+        let mut nodes: Vec<u32> =
+            weights.iter().flat_map(|(w, count)| w[..*count].iter().map(|&(n, _)| n as u32)).collect();
         nodes.sort_unstable();
         nodes.dedup();
         let mut numbers: Vec<f64> = nodes
@@ -719,15 +717,14 @@ impl Solver {
             let e = &numbers[4 * k..4 * k + 4];
             (e[0], Sym2 { xx: e[1], yy: e[2], xy: e[3] })
         };
-        out.extend(xs.iter().map(|&x| self.stress_from(x, node)));
+        out.extend(weights.iter().map(|w| self.stress_from(w, node)));
     }
 
-    /// The stress at `x` from the nodes' masses and mass-weighted stresses `node(n)` (see
-    /// [`Solver::stress_at`]).
-    fn stress_from(&self, x: Vec2, node: impl Fn(usize) -> (f64, Sym2)) -> Sym2 {
-        let (weights, count) = self.grid.hat_weights(x);
+    /// The stress at a place of grid functions `(weights, count)` from the nodes' masses and
+    /// mass-weighted stresses `node(n)` (see [`Solver::stress_at`]).
+    fn stress_from(&self, (weights, count): &HatWeights, node: impl Fn(usize) -> (f64, Sym2)) -> Sym2 {
         let (mut sum, mut wsum) = (Sym2::ZERO, 0.0);
-        for &(n, w) in &weights[..count] {
+        for &(n, w) in &weights[..*count] {
             let (m, ms) = node(n);
             if m > self.mass_cutoff {
                 sum += ms * (w / m);
