@@ -62,6 +62,38 @@ pub struct DdModel {
     pub hat: Vec<Sym2>,
 }
 
+impl DdModel {
+    /// The run log's line on the continuum's sources, if there are any: their strengths and the
+    /// spacing μb/(2π(1−ν)τ_nuc) of the dipoles they emit, with a warning where half of it
+    /// exceeds half the body's smaller side (members born beyond the surface leave at once).
+    pub fn sources_line(&self) -> Option<String> {
+        let sources = &self.set.sources;
+        if sources.is_empty() {
+            return None;
+        }
+        let (lo, hi) = sources.iter().fold((f64::INFINITY, 0.0f64), |(a, b), s| (a.min(s.strength), b.max(s.strength)));
+        let mpa = |tau: f64| tau / self.mobility.thickness_a * EV_PER_A3_TO_GPA * 1e3;
+        let spacing_nm = |tau: f64| self.set.medium.d(self.set.burgers_a) / tau / NM_TO_A;
+        let size = self.body.hi - self.body.lo;
+        let side_nm = size.x.min(size.y) / NM_TO_A;
+        let mut line = format!(
+            "{} sources in the continuum, τ_nuc {:.0}–{:.0} MPa: their dipoles are born {:.1}–{:.1} nm apart",
+            sources.len(),
+            mpa(lo),
+            mpa(hi),
+            spacing_nm(hi),
+            spacing_nm(lo)
+        );
+        if spacing_nm(lo) > side_nm {
+            line += &format!(
+                ", more than the body's {side_nm:.1} nm: a member born beyond its surface leaves through it at once, \
+                 slipping its plane through"
+            );
+        }
+        Some(line)
+    }
+}
+
 /// Builds the model and a JSON description of it for `check`.
 pub fn build(cfg: &Config) -> Result<(ContinuumModel, serde_json::Value)> {
     let (eam, lat) = load_material(cfg)?;
@@ -244,7 +276,12 @@ fn build_dislocations(
         set,
         superposition,
         mobility: Mobility { drag_pa_s: c.drag_pa_s, thickness_a: t, speed_cap_a_per_ps: cap },
-        body: Body { lo: Vec2::new(0.0, fixed_a), hi: Vec2::new(width, height), free: [true, true, false, true] },
+        body: Body {
+            lo: Vec2::new(0.0, fixed_a),
+            hi: Vec2::new(width, height),
+            free: [true, true, false, true],
+            no_birth: None,
+        },
         totals: Events::default(),
         query: Vec::new(),
         hat: Vec::new(),
@@ -375,4 +412,40 @@ pub fn write_points(solver: &Solver, path: &std::path::Path) -> std::io::Result<
             Field { name: "level", components: 1, values: &level },
         ],
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The sources line of a 40 nm × 20 nm continuum with sources of one strength, MPa.
+    fn line_at(strength_mpa: f64) -> (String, ContinuumModel) {
+        let text = format!(
+            "method = \"gimp\"\n[workpiece]\nwidth_nm = 40.0\nheight_nm = 20.0\nsides = \"free\"\n[gimp]\nlevels = 1\n\
+             cell_size_A = 10.0\n[dislocations]\n[dislocations.sources]\ndensity_per_um2 = 20000.0\n\
+             strength_MPa = {strength_mpa}\n[run]\nduration_ps = 1.0\n"
+        );
+        let cfg = Config::parse("test", &text, &[]).unwrap();
+        let (model, _) = build(&cfg).unwrap();
+        (model.dd.as_ref().unwrap().sources_line().unwrap(), model)
+    }
+
+    #[test]
+    fn the_sources_line_gives_the_dipole_spacing_and_warns_when_it_exceeds_the_body() {
+        let (line, model) = line_at(600.0);
+        // μ b / (2π (1 − ν) τ) from the continuum's own stiffnesses, τ in eV/Å² per layer
+        let m = model.solver.material;
+        let (nu, b) = (m.c12 / (m.c11 + m.c12), model.dd.as_ref().unwrap().set.burgers_a);
+        let tau = 0.6 / EV_PER_A3_TO_GPA * model.thickness_a;
+        let spacing_nm = m.c66 * b / (2.0 * std::f64::consts::PI * (1.0 - nu) * tau) / 10.0;
+        assert!((8.0..11.0).contains(&spacing_nm), "{spacing_nm} nm");
+        let n = model.dd.as_ref().unwrap().set.sources.len();
+        let expect = format!(
+            "{n} sources in the continuum, τ_nuc 600–600 MPa: their dipoles are born {spacing_nm:.1}–{spacing_nm:.1} nm apart"
+        );
+        assert_eq!(line, expect);
+        // at 50 MPa the spacing (110 nm) exceeds the height above the fixed bottom
+        let (weak, _) = line_at(50.0);
+        assert!(weak.contains("110.1–110.1 nm apart, more than the body's 18.9 nm"), "{weak}");
+    }
 }

@@ -42,6 +42,10 @@ use std::time::Instant;
 /// step, which would send a shock through it), ps.
 pub const PASS_RAMP_PS: f64 = 0.5;
 
+/// How close to the MD region, in cells of the finest level, a discrete dislocation may come:
+/// one gliding deeper is held where it was, and sources emit none nearer.
+const HOLD_CELLS: f64 = 2.0;
+
 /// ũ of the discrete dislocations of `set` at `x` (workpiece frame), Å: those in `ramping` (id,
 /// time passed) weighted by the fraction of `PASS_RAMP_PS` elapsed at `t_ps`, and those in
 /// `leaving` (the dislocation as it was in the continuum, time returned to the atoms) by the
@@ -278,9 +282,12 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
         anyhow::bail!("the MD region does not fit in the continuum workpiece ({width:.1} × {height:.1} Å)");
     }
     // the continuum keeps no points in the atomistic core, nor sources or obstacles in the MD
-    // region
+    // region; a source emits no dislocation into the MD region or its border, where a gliding
+    // one is held (`HOLD_CELLS`)
     if let Some(dd) = dd.as_mut() {
-        dd.set.sources.retain(|s| zones.zone(s.x) == Zone::Continuum);
+        let margin = Vec2::splat(HOLD_CELLS * solver.grid.finest_h());
+        dd.body.no_birth = Some([lo - margin, hi + margin]);
+        dd.set.sources.retain(|s| zones.depth(s.x) < -margin.x);
         dd.set.obstacles.retain(|o| zones.zone(o.x) == Zone::Continuum);
         if dd.set.list.iter().any(|d| zones.depth(d.x) > -geo.r0_a) {
             anyhow::bail!("[[dislocations.initial]]: a discrete dislocation starts in the MD region or at its border");
@@ -523,7 +530,7 @@ impl Coupling {
             dd.totals.nucleations += e.nucleations;
             let t_end = self.time_ps + self.dt_ps;
             self.dd_events.extend(dd.set.happened.drain(..).map(|h| (t_end, h)));
-            let limit = -2.0 * self.solver.grid.finest_h();
+            let limit = -HOLD_CELLS * self.solver.grid.finest_h();
             let mut held_now = Vec::new();
             for d in dd.set.list.iter_mut().filter(|d| d.state == nanoindent_dd::State::Dd) {
                 let Some(&(_, x0)) = self.scratch_at.iter().find(|a| a.0 == d.id) else { continue };
@@ -2279,5 +2286,54 @@ mod passing_tests {
         assert!(c.return_held(&mut model.sys.atoms).is_empty());
         let kept = c.dd.as_ref().unwrap().set.list.iter().find(|d| d.id == flat).copied().unwrap();
         assert_eq!((kept.state, kept.x), (nanoindent_dd::State::Dd, x_flat), "the 0° one stays held");
+    }
+
+    #[test]
+    fn continuum_sources_emit_no_dislocation_into_the_md_region_or_past_the_surface() {
+        // dense, weak sources (their dipoles' spacing D/τ is 275 nm, beyond the workpiece)
+        let text = THREE_SCALE.replace(
+            "[dislocations]\n",
+            "[dislocations]\n[dislocations.sources]\ndensity_per_um2 = 100000.0\nstrength_MPa = 20.0\nnucleation_ps = 0.001\n",
+        );
+        let cfg = Config::parse("test", &text, &[]).unwrap();
+        let (mut model, _) = build(&cfg).unwrap();
+        model.prepare(&cfg).unwrap();
+        let c = model.coupling.as_mut().unwrap();
+        let (zones, margin) = (c.zones, HOLD_CELLS * c.solver.grid.finest_h());
+        let dd = c.dd.as_mut().unwrap();
+        let [lo, hi] = dd.body.no_birth.expect("the MD region is closed to births");
+        assert_eq!((lo, hi), (zones.lo - Vec2::splat(margin), zones.hi + Vec2::splat(margin)));
+        assert!(dd.set.sources.len() > 50, "{} sources", dd.set.sources.len());
+        assert!(dd.set.sources.iter().all(|s| zones.depth(s.x) < -margin));
+        // every source emits at once under twice its strength
+        let mut query = Vec::new();
+        dd.set.query_points(&mut query);
+        let hat: Vec<Sym2> = dd
+            .set
+            .sources
+            .iter()
+            .map(|s| {
+                let sys = dd.set.systems[s.slip];
+                Sym2::sym_outer(sys.s, sys.m) * (4.0 * s.strength)
+            })
+            .collect();
+        assert_eq!(hat.len(), query.len());
+        let e = dd.set.step(0.0, 0.01, &hat, &dd.mobility, &dd.body);
+        assert_eq!(e.nucleations, dd.set.sources.len());
+        let (inside, stopped) = (dd.set.list.iter().filter(|d| d.state == nanoindent_dd::State::Dd), 1e-9);
+        let mut at_border = 0;
+        for d in inside {
+            assert!(zones.depth(d.x) <= -margin + stopped, "born in the MD region's border: {d:?}");
+            at_border += usize::from(zones.depth(d.x) > -margin - stopped);
+        }
+        assert!(at_border > 0, "no member was sent towards the MD region");
+        // the exited ones left where their way crossed a free edge, and lie just beyond it
+        let body = dd.body;
+        assert!(e.exits > 0);
+        for h in &dd.set.happened {
+            let nanoindent_dd::dynamics::Happening::Exited { at, .. } = *h else { panic!("{h:?}") };
+            let off = (at.x - body.lo.x).abs().min((at.x - body.hi.x).abs()).min((at.y - body.hi.y).abs());
+            assert!(off < 1e-6, "exited at {at}, off the free edges");
+        }
     }
 }

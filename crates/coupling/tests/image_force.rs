@@ -41,7 +41,7 @@ fn model(d: f64, release_ps: f64) -> (Solver, Dislocations, Superposition, Body)
     let mut dd = Dislocations::new(Isotropic::from_stiffness(m.c11, m.c12, m.c66, R0), R0);
     dd.add(Vec2::new(mid, h - d), 1, 1.0, -1.0, release_ps);
     let sup = Superposition::new(&solver, SURFACE_LEFT | SURFACE_RIGHT | SURFACE_TOP);
-    let body = Body { lo: Vec2::ZERO, hi: Vec2::new(w, h), free: [true, true, false, true] };
+    let body = Body { lo: Vec2::ZERO, hi: Vec2::new(w, h), free: [true, true, false, true], no_birth: None };
     (solver, dd, sup, body)
 }
 

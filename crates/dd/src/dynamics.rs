@@ -112,6 +112,11 @@ pub struct Body {
     pub hi: Vec2,
     /// Free left, right, bottom, top edges.
     pub free: [bool; 4],
+    /// A rectangle (lower-left, upper-right corner, Å) that the dipoles emitted by sources must
+    /// not reach: a member whose way out from its source enters it stops at its border (a
+    /// coupled model's MD region with a margin). The glide of dislocations into it is the
+    /// caller's to hold.
+    pub no_birth: Option<[Vec2; 2]>,
 }
 
 /// What happened in one step.
@@ -344,12 +349,42 @@ impl Dislocations {
                 let s = self.systems[slip].s;
                 let sign = tau.signum();
                 // both cuts along −s: the slip lies between the two
-                self.add(x + s * half, slip, sign, 1.0, t_ps);
-                self.add(x - s * half, slip, -sign, 1.0, t_ps);
+                for (way, member_sign) in [(s, sign), (-s, -sign)] {
+                    if self.emit(x, x + way * half, slip, member_sign, t_ps, body) {
+                        events.exits += 1;
+                    }
+                }
                 events.nucleations += 1;
             }
         }
         events
+    }
+
+    /// Adds one member of a dipole that a source at `from` emits towards `to` (cut along −s):
+    /// where its way out enters the body's `no_birth` rectangle it stops at the border; where it
+    /// crosses a free edge it exits there at once (one Burgers vector outside, as a gliding
+    /// dislocation does, and true is returned); near a held edge it stops a Burgers vector inside.
+    fn emit(&mut self, from: Vec2, to: Vec2, slip: usize, sign: f64, t_ps: f64, body: &Body) -> bool {
+        let to = match body.no_birth {
+            Some([lo, hi]) => from + (to - from) * entry(from, to, lo, hi).unwrap_or(1.0),
+            None => to,
+        };
+        let id = self.add(to, slip, sign, 1.0, t_ps);
+        let k = self.list.len() - 1;
+        match crossing(body, from, to, self.burgers_a) {
+            Crossing::Inside => false,
+            Crossing::Free(at) => {
+                self.happened.push(Happening::Exited { id, at });
+                let way = (to - from) * (1.0 / (to - from).length());
+                self.list[k].x = at + way * self.burgers_a;
+                self.list[k].state = State::Exited;
+                true
+            }
+            Crossing::Held(at) => {
+                self.list[k].x = at;
+                false
+            }
+        }
     }
 
     /// Removes pairs of opposite dislocations on one plane closer than the annihilation
@@ -396,6 +431,26 @@ enum Crossing {
     Free(Vec2),
     /// Reached a held edge at this point.
     Held(Vec2),
+}
+
+/// The fraction of the segment `from`–`to` at which it enters the open rectangle `lo`–`hi`
+/// (0 if it starts inside), or `None` if it does not.
+fn entry(from: Vec2, to: Vec2, lo: Vec2, hi: Vec2) -> Option<f64> {
+    let d = to - from;
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for axis in 0..2 {
+        let (p, v, a, b) = (from[axis], d[axis], lo[axis], hi[axis]);
+        if v == 0.0 {
+            if p <= a || p >= b {
+                return None;
+            }
+        } else {
+            let (ta, tb) = ((a - p) / v, (b - p) / v);
+            t0 = t0.max(ta.min(tb));
+            t1 = t1.min(ta.max(tb));
+        }
+    }
+    (t0 < t1).then_some(t0)
 }
 
 /// Whether the segment `from`–`to` leaves the body (free edges) or comes closer than `inset` to

@@ -1,5 +1,6 @@
 //! Dislocation interactions and motion: the repulsion of like dislocations on one plane, drag,
-//! annihilation, exits, obstacles and sources, with the total Burgers vector conserved.
+//! annihilation, exits, obstacles and sources (their dipoles kept out of where they may not be
+//! born), with the total Burgers vector conserved.
 
 use nanoindent_core::units::EV_PER_A3_TO_GPA;
 use nanoindent_core::{Sym2, Vec2};
@@ -18,7 +19,7 @@ fn mobility() -> Mobility {
 }
 
 fn body() -> Body {
-    Body { lo: Vec2::new(-1000.0, -1000.0), hi: Vec2::new(1000.0, 1000.0), free: [true; 4] }
+    Body { lo: Vec2::new(-1000.0, -1000.0), hi: Vec2::new(1000.0, 1000.0), free: [true; 4], no_birth: None }
 }
 
 /// The same hat stress at every point where `step` needs one.
@@ -96,7 +97,12 @@ fn opposite_dislocations_on_one_plane_attract_and_annihilate() {
 #[test]
 fn a_dislocation_pushed_to_a_free_surface_exits_and_keeps_the_burgers_vector() {
     let mut d = set();
-    let b = Body { lo: Vec2::new(0.0, 0.0), hi: Vec2::new(500.0, 200.0), free: [false, false, false, true] };
+    let b = Body {
+        lo: Vec2::new(0.0, 0.0),
+        hi: Vec2::new(500.0, 200.0),
+        free: [false, false, false, true],
+        no_birth: None,
+    };
     d.add(Vec2::new(250.0, 150.0), 1, 1.0, -1.0, 0.0);
     let before = d.total_burgers();
     let hat = shear_on(&d, 1, 0.02);
@@ -175,4 +181,62 @@ fn a_source_emits_a_dipole_after_its_nucleation_time() {
     let hat = uniform(&weak, shear_on(&weak, 1, 0.009));
     weak.step(0.0, 0.01, &hat, &mobility(), &body());
     assert!(weak.list.is_empty());
+}
+
+#[test]
+fn a_dipole_member_born_beyond_a_free_surface_exits_there_at_once() {
+    // spacing D/τ ≈ 470 Å from a source 50 Å below the free top: the member sent up along 60°
+    // crosses the top at once; the other stays inside
+    let b = Body {
+        lo: Vec2::new(0.0, 0.0),
+        hi: Vec2::new(2000.0, 1000.0),
+        free: [false, false, false, true],
+        no_birth: None,
+    };
+    let mut d = set();
+    let strength = 0.002;
+    let x = Vec2::new(1000.0, 950.0);
+    d.sources.push(Source { x, slip: 1, strength, nucleation_ps: 0.0, timer_ps: 0.0 });
+    let e = d.step(0.0, 0.01, &uniform(&d, shear_on(&d, 1, 0.003)), &mobility(), &b);
+    let half = 0.5 * d.medium.d(R0) / strength;
+    assert!(half > 100.0, "{half}");
+    assert_eq!((e.nucleations, e.exits), (1, 1));
+    let s = d.systems[1].s;
+    assert_eq!(d.list[0].state, State::Exited);
+    match d.happened[..] {
+        [Happening::Exited { id, at }] => {
+            assert_eq!(id, d.list[0].id);
+            assert!((at.y - 1000.0).abs() < 1e-9 && (at - x).perp_dot(s).abs() < 1e-9, "{at}");
+            // one Burgers vector beyond the crossing, on its plane
+            assert!(((d.list[0].x - at) - s * R0).length() < 1e-9, "{}", d.list[0].x);
+        }
+        ref other => panic!("{other:?}"),
+    }
+    // the other member inside, at the full half-spacing from the source
+    assert_eq!(d.list[1].state, State::Dd);
+    assert!((d.list[1].x - (x - s * half)).length() < 1e-9);
+    assert_eq!(d.total_burgers(), Vec2::ZERO);
+}
+
+#[test]
+fn a_dipole_member_stops_at_the_border_of_the_no_birth_rectangle() {
+    let x = Vec2::new(0.0, 0.0);
+    let (lo, hi) = (Vec2::new(40.0, -500.0), Vec2::new(400.0, 500.0));
+    let body = Body { no_birth: Some([lo, hi]), ..body() };
+    let mut d = set();
+    let strength = 0.002;
+    d.sources.push(Source { x, slip: 0, strength, nucleation_ps: 0.0, timer_ps: 0.0 });
+    let e = d.step(0.0, 0.01, &uniform(&d, shear_on(&d, 0, 0.003)), &mobility(), &body);
+    let half = 0.5 * d.medium.d(R0) / strength;
+    assert!(half > lo.x, "{half}");
+    assert_eq!((e.nucleations, e.exits), (1, 0));
+    // along 0°: the member sent towards +x stops at x = 40 Å, the other goes its full way
+    assert!((d.list[0].x - Vec2::new(40.0, 0.0)).length() < 1e-9, "{}", d.list[0].x);
+    assert!((d.list[1].x - Vec2::new(-half, 0.0)).length() < 1e-9, "{}", d.list[1].x);
+    assert!(d.list.iter().all(|m| m.state == State::Dd));
+    // a way that misses the rectangle is not shortened
+    let mut d = set();
+    d.sources.push(Source { x: Vec2::new(0.0, 600.0), slip: 0, strength, nucleation_ps: 0.0, timer_ps: 0.0 });
+    d.step(0.0, 0.01, &uniform(&d, shear_on(&d, 0, 0.003)), &mobility(), &body);
+    assert!((d.list[0].x - Vec2::new(half, 600.0)).length() < 1e-9, "{}", d.list[0].x);
 }

@@ -15,7 +15,7 @@ pub const MAGIC: &[u8; 8] = b"NANOCKPT";
 
 /// The version of the checkpoint layout; a file of another version is refused (the state of a run
 /// changes shape with the program).
-pub const FORMAT_VERSION: u32 = 9;
+pub const FORMAT_VERSION: u32 = 10;
 
 /// What precedes the state in a checkpoint file.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]

@@ -57,7 +57,7 @@ fn run_dd(a: DdArgs) -> Result<()> {
     }
     let mut sup = Superposition::new(&s, SURFACE_LEFT | SURFACE_RIGHT | SURFACE_TOP);
     let mobility = Mobility { drag_pa_s: 1.5e-4, thickness_a: 2.0871, speed_cap_a_per_ps: 0.5 * m.c_shear() };
-    let body = Body { lo: Vec2::ZERO, hi: Vec2::splat(size), free: [true, true, false, true] };
+    let body = Body { lo: Vec2::ZERO, hi: Vec2::splat(size), free: [true, true, false, true], no_birth: None };
     let dt = 0.2 * s.stable_dt();
     let (mut query, mut hat) = (Vec::new(), Vec::new());
     let (mut t_gimp, mut t_dd) = (0.0, 0.0);

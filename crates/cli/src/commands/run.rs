@@ -480,6 +480,9 @@ pub fn run(a: RunArgs) -> Result<()> {
             if rep.converged { "" } else { " (NOT converged: raise relax.max_iterations)" },
             relaxed_surface_y
         ))?;
+        if let Some(line) = model.coupling.as_ref().and_then(|c| c.dd.as_ref()).and_then(|dd| dd.sources_line()) {
+            log.line(&line)?;
+        }
         // (a thermalised model starts its tip a little above depth zero: count from there)
         total_steps = (crate::model::duration_ps(&cfg, &model.motion) / model.sys.dt_ps).ceil() as u64;
         if model.motion.depth_a != 0.0 {
@@ -890,6 +893,9 @@ fn run_continuum(cfg: Config, out: Option<&Path>, resume: Option<&Path>) -> Resu
             model.dt_ps * 1e3,
             dir.display()
         ))?;
+        if let Some(line) = model.dd.as_ref().and_then(|dd| dd.sources_line()) {
+            log.line(&line)?;
+        }
         load_csv = CsvWriter::create(&dir.join("load_depth.csv"), &load_columns)?;
         thermo = CsvWriter::create(&dir.join("thermo.csv"), &thermo_columns)?;
         dd_csv = match model.dd {
