@@ -324,6 +324,15 @@ fn refinement_regions(
 }
 
 impl ContinuumModel {
+    /// Shares the continuum's points and nodes among the processes of `comm`
+    /// ([`Solver::share_among`]); false if it does not (each process then runs all of it):
+    /// with discrete dislocations, whose work every process repeats (the surface tractions of
+    /// all of them, their fields at the fixed and contact nodes), a shared continuum-only run was
+    /// slower than one process (`docs/parallel.md`).
+    pub fn share_among(&mut self, comm: std::sync::Arc<dyn nanoindent_core::comm::Comm>) -> bool {
+        self.dd.is_none() && self.solver.share_among(comm)
+    }
+
     /// One GIMP step with the indenter moved first; returns (depth in Å, force on the indenter in
     /// eV/Å).
     pub fn step(&mut self) -> (f64, Vec2) {

@@ -2,7 +2,7 @@
 //! serially, with threads and with 2 and 3 MPI processes (which share the continuum's points and
 //! nodes, its discrete dislocations included) writes the same files, and a checkpoint written by
 //! an MPI run restarts serially with the same result; likewise without discrete dislocations,
-//! with frames and checkpoints every 2 ps.
+//! with frames and checkpoints every 2 ps, and for a continuum-only run.
 #![cfg(feature = "mpi")]
 
 use std::path::{Path, PathBuf};
@@ -187,4 +187,86 @@ fn processes_sharing_the_continuum_write_the_files_of_one_and_their_checkpoint_r
         std::fs::remove_dir_all(&out).ok();
     }
     std::fs::remove_dir_all(&serial).ok();
+}
+
+/// A scenario file of the project.
+fn scenario(name: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios").join(name).to_str().unwrap().to_string()
+}
+
+#[test]
+fn a_continuum_only_run_shared_among_processes_writes_the_files_of_one_and_restarts_serially() {
+    // the paper's workpiece as a four-level continuum (51,840 points) under a cylinder, to 3 Å
+    let cfg = scenario("check_gimp_vs_md.toml");
+    let sets = [
+        "--set",
+        "method=\"gimp\"",
+        "--set",
+        "indenter.stages=[{velocity_m_per_s=72.0, to_depth_nm=0.3}]",
+        "--set",
+        "output.dump_every_ps=1",
+        "--set",
+        "output.checkpoint_every_ps=1",
+    ];
+    let run = |out: &Path, ranks: usize| {
+        let mut args = vec!["run", cfg.as_str(), "--out", out.to_str().unwrap()];
+        args.extend(sets);
+        nanoindent(ranks, &args, None);
+        let s: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(s["continuum_shared"], ranks > 1, "{ranks} processes: whether the continuum was shared");
+    };
+    let serial = tmp("gimp-serial");
+    run(&serial, 0);
+    let mut files = vec!["load_depth.csv".to_string(), "thermo.csv".to_string()];
+    files.extend(
+        std::fs::read_dir(&serial)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+            .filter(|n| n.starts_with("points_")),
+    );
+    assert!(files.len() > 4, "point frames: {files:?}");
+    let load = std::fs::read_to_string(serial.join("load_depth.csv")).unwrap();
+    let pushed = load.lines().skip(1).filter(|l| l.split(',').nth(3).unwrap().parse::<f64>().unwrap() > 0.1).count();
+    assert!(pushed > 5, "the indenter must push: {pushed} rows over 0.1 nN");
+    let same = |dir: &Path, what: &str| {
+        for f in &files {
+            assert!(
+                std::fs::read(dir.join(f)).unwrap() == std::fs::read(serial.join(f)).unwrap(),
+                "{what}: {f} differs"
+            );
+        }
+    };
+    for ranks in [2, 3] {
+        let out = tmp(&format!("gimp{ranks}"));
+        run(&out, ranks);
+        same(&out, &format!("{ranks} processes"));
+        if ranks == 2 {
+            nanoindent(0, &["run", "--resume", out.to_str().unwrap()], None);
+            let s: serde_json::Value =
+                serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+            assert!(s["resumed_at_step"].as_u64().unwrap() > 0);
+            same(&out, "2 processes resumed serially");
+        }
+        std::fs::remove_dir_all(&out).ok();
+    }
+    std::fs::remove_dir_all(&serial).ok();
+    // with discrete dislocations each process runs all of the continuum, to the same numbers
+    let dd = scenario("dd_continuum_indent.toml");
+    let short = ["--set", "indenter.stages=[{velocity_m_per_s=72.0, to_depth_nm=0.4}]"];
+    let (one, two) = (tmp("dd-serial"), tmp("dd-two"));
+    for (out, ranks) in [(&one, 0), (&two, 2)] {
+        let mut args = vec!["run", dd.as_str(), "--out", out.to_str().unwrap()];
+        args.extend(short);
+        nanoindent(ranks, &args, None);
+    }
+    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(two.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["continuum_shared"], false);
+    for f in ["load_depth.csv", "thermo.csv", "dislocations.csv"] {
+        assert!(
+            std::fs::read(one.join(f)).unwrap() == std::fs::read(two.join(f)).unwrap(),
+            "dislocations: {f} differs"
+        );
+    }
+    std::fs::remove_dir_all(&one).ok();
+    std::fs::remove_dir_all(&two).ok();
 }

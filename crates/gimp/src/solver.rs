@@ -213,6 +213,12 @@ pub struct Solver {
     /// ([`Solver::share_among`]); none: all of it.
     #[serde(skip)]
     pub share: Option<ContinuumShare>,
+    /// Scratch of the contact: the free nodes inside the indenter, and per node a flag (1: it
+    /// pushes) and its force on the indenter, eV/Å.
+    #[serde(skip)]
+    contact_nodes: Vec<u32>,
+    #[serde(skip)]
+    contact_terms: Vec<f64>,
 }
 
 /// A rigid indenter for the continuum: shape, tip position at the end of the coming step, and
@@ -255,6 +261,8 @@ impl Solver {
             x_start: Vec::new(),
             regular_from: Vec::new(),
             share: None,
+            contact_nodes: Vec::new(),
+            contact_terms: Vec::new(),
         }
     }
 
@@ -971,10 +979,7 @@ impl Solver {
 
     /// One step of `dt` ps.
     pub fn step(&mut self, dt: f64) {
-        assert!(
-            self.share.is_none() || (self.scheme == Scheme::Musl && self.indenter.is_none()),
-            "a shared continuum runs the MUSL scheme, without an indenter on the grid"
-        );
+        assert!(self.share.is_none() || self.scheme == Scheme::Musl, "a shared continuum runs the MUSL scheme");
         self.refine_points();
         self.compute_stencils();
         if self.scheme == Scheme::Usf {
@@ -1254,12 +1259,13 @@ impl Solver {
 
     /// Shares the work of the coming steps among the processes of `comm` ([`ContinuumShare`],
     /// `docs/parallel.md`), with the same results as one process; returns false (and runs all
-    /// the work) when it cannot: with one process, another scheme than MUSL, or a rigid
-    /// indenter on the grid. With the nodal stresses tracked, each process maps those of the
-    /// points it computes, and [`Solver::stresses_at`] reads them from the nodes' owners.
+    /// the work) when it cannot: with one process, or another scheme than MUSL. With the nodal
+    /// stresses tracked, each process maps those of the points it computes, and
+    /// [`Solver::stresses_at`] reads them from the nodes' owners; a rigid indenter's force comes
+    /// from the contact nodes' owners.
     pub fn share_among(&mut self, comm: std::sync::Arc<dyn Comm>) -> bool {
         self.share = None;
-        if comm.size() < 2 || self.scheme != Scheme::Musl || self.indenter.is_some() {
+        if comm.size() < 2 || self.scheme != Scheme::Musl {
             return false;
         }
         self.refine_points();
@@ -1353,50 +1359,87 @@ impl Solver {
     /// end-of-step position) and whose velocity still moves into it, (v − v_ind)·n < 0 along the
     /// outward normal n, loses that normal part (perfectly inelastic contact: the grid then
     /// carries the contact into both the point motion and the strain). The force on the indenter
-    /// is −Σ m Δv/Δt.
+    /// is −Σ m Δv/Δt over the nodes in order. With a share, every process takes each node's
+    /// term from its owner (the nodes inside the indenter are the same on all, their masses and
+    /// velocities exact only there), so every process sums the serial force.
     fn contact(&mut self, v_new: &mut [Vec2], dt: f64) {
         self.indenter_force = Vec2::ZERO;
         let Some(ind) = self.indenter else { return };
         let (g, cutoff) = (&self.grid, self.mass_cutoff);
-        let mut total = Vec2::ZERO;
+        // the free nodes inside the indenter, and each one's term of the force (flag 1 if it has one)
+        let (nodes, terms) = (&mut self.contact_nodes, &mut self.contact_terms);
+        nodes.clear();
+        terms.clear();
         for lev in &g.levels {
             let s = lev.shape;
             for j in 0..s.ny {
                 for i in 0..s.nx {
                     let n = lev.offset + i + s.nx * j;
-                    let m = g.mass[n];
-                    if m <= cutoff || g.fixed[n] {
+                    if g.fixed[n] {
                         continue;
                     }
                     let x = s.node_position(i, j);
                     if x.y < ind.tip.y {
                         continue;
                     }
-                    if let Some((_, normal)) = ind.shape.penetration(ind.tip, x) {
-                        let offset = self
-                            .contact_velocity_offset
-                            .binary_search_by_key(&(n as u32), |e| e.0)
-                            .map_or(Vec2::ZERO, |k| self.contact_velocity_offset[k].1);
-                        let approach = (v_new[n] + offset - ind.velocity).dot(normal);
-                        if approach < 0.0 {
-                            let dv = -normal * approach;
-                            v_new[n] += dv;
-                            total -= dv * (m / dt * MVV_TO_EV);
-                        }
+                    let Some((_, normal)) = ind.shape.penetration(ind.tip, x) else { continue };
+                    nodes.push(n as u32);
+                    let m = g.mass[n];
+                    let offset = self
+                        .contact_velocity_offset
+                        .binary_search_by_key(&(n as u32), |e| e.0)
+                        .map_or(Vec2::ZERO, |k| self.contact_velocity_offset[k].1);
+                    let approach = (v_new[n] + offset - ind.velocity).dot(normal);
+                    if m > cutoff && approach < 0.0 {
+                        let dv = -normal * approach;
+                        v_new[n] += dv;
+                        let f = dv * (m / dt * MVV_TO_EV);
+                        terms.extend([1.0, f.x, f.y]);
+                    } else {
+                        terms.extend([0.0, 0.0, 0.0]);
                     }
                 }
             }
         }
+        if let Some(share) = self.share.as_mut() {
+            share.share_node_numbers(nodes, 3, terms);
+        }
+        let mut total = Vec2::ZERO;
+        for t in terms.chunks_exact(3).filter(|t| t[0] != 0.0) {
+            total -= Vec2::new(t[1], t[2]);
+        }
         self.indenter_force = total;
     }
 
-    /// Strain energy Σ_p A0_p ½ σ_p:ε_p, eV.
+    /// Strain energy Σ_p A0_p ½ σ_p:ε_p, eV (of every point as this process holds it: with a
+    /// share, [`Solver::points_strain_energy`]).
     pub fn strain_energy(&self) -> f64 {
+        (0..self.points.len()).map(|k| self.point_strain_energy(k)).sum()
+    }
+
+    /// The strain energy of point `k`, eV.
+    fn point_strain_energy(&self, k: usize) -> f64 {
         let p = &self.points;
         match &self.hyperelastic {
-            Some(h) => (0..p.len()).map(|k| p.area0[k] * h.energy_and_stress(p.def_grad[k]).0).sum(),
-            None => (0..p.len()).map(|k| p.area0[k] * self.material.energy_density(p.strain[k])).sum(),
+            Some(h) => p.area0[k] * h.energy_and_stress(p.def_grad[k]).0,
+            None => p.area0[k] * self.material.energy_density(p.strain[k]),
         }
+    }
+
+    /// The points' strain energy, eV ([`Solver::strain_energy`]); with a share, of each point's
+    /// energy from the process that holds it (every process of the share must call it at the
+    /// same step).
+    pub fn points_strain_energy(&mut self) -> f64 {
+        let Some(mut share) = self.share.take() else { return self.strain_energy() };
+        let send = share.owned_points();
+        let counts = share.point_counts(send.len());
+        let mut e: Vec<f64> = (0..self.points.len()).map(|k| self.point_strain_energy(k)).collect();
+        share.gather_points(&send, &counts, 1, |p, out| out.push(e[p]));
+        for (p, d) in share.scattered_points(1) {
+            e[p] = d[0];
+        }
+        self.share = Some(share);
+        e.iter().sum()
     }
 
     /// Grid mass and momentum sums (after a step's particle-to-grid map), for conservation checks.

@@ -1,6 +1,7 @@
 //! A GIMP model shared among processes (played by threads) gives the bits of one process: points
 //! moving across the stripes the processes own, into finer levels (where they split) and across
-//! level interfaces, with prescribed nodes whose points take the grid velocity.
+//! level interfaces, with prescribed nodes whose points take the grid velocity, and under a rigid
+//! indenter.
 
 use nanoindent_core::Vec2;
 use nanoindent_core::comm::{Comm, ThreadGroup};
@@ -283,5 +284,59 @@ fn nodes_handed_over_have_their_masses_on_every_process() {
         // (without the hand-over the process below holds none of those masses: the nodes are
         // out of its points' reach)
         assert_eq!(all_serial, hand_over, "with the hand-over: {hand_over}");
+    }
+}
+
+/// The force on a cylinder (R = 12 Å) pressed at 20 Å/ps into the top of the swirling block
+/// with `rows` more rows (`block_with_rows_above`), after every one of `steps` steps, and every
+/// point's numbers at the end.
+fn indented(comm: Option<Arc<dyn Comm>>, steps: usize, rows: usize) -> (Vec<[f64; 2]>, Vec<Vec<f64>>) {
+    let mut s = block_with_rows_above(rows);
+    if let Some(c) = comm {
+        assert!(s.share_among(c), "the block can be shared with an indenter");
+    }
+    let dt = 0.4 * s.stable_dt();
+    let velocity = Vec2::new(0.0, -20.0);
+    let mut forces = Vec::new();
+    for k in 0..steps {
+        let tip = Vec2::new(22.0, 40.0 + 4.0 * rows as f64) + velocity * (dt * (k + 1) as f64);
+        s.indenter = Some(nanoindent_gimp::RigidIndenter {
+            shape: nanoindent_core::Shape::Cylinder { radius_a: 12.0 },
+            tip,
+            velocity,
+        });
+        s.step(dt);
+        forces.push(s.indenter_force.to_array());
+    }
+    (forces, every_point(&mut s))
+}
+
+#[test]
+fn an_indenter_on_a_shared_grid_feels_the_force_of_one_process() {
+    let steps = 80;
+    // on the finer levels (which the cut leaves whole here) and far above them, on the coarsest
+    // level alone, whose top rows one process owns
+    for rows in [0, 24] {
+        let serial = indented(None, steps, rows);
+        let pushing = serial.0.iter().filter(|f| f[1].abs() > 1e-3).count();
+        assert!(pushing > steps / 2, "the indenter must push in most steps: {pushing} of {steps}");
+        for size in [2, 3] {
+            let parts: Vec<_> = std::thread::scope(|sc| {
+                let handles: Vec<_> = ThreadGroup::new(size)
+                    .into_iter()
+                    .map(|c| sc.spawn(move || indented(Some(Arc::new(c) as Arc<dyn Comm>), steps, rows)))
+                    .collect();
+                handles.into_iter().map(|h| h.join().unwrap()).collect()
+            });
+            for (rank, r) in parts.iter().enumerate() {
+                for (k, (a, b)) in r.0.iter().zip(&serial.0).enumerate() {
+                    assert!(
+                        a == b,
+                        "{rows} rows, {size} processes, rank {rank}: force {a:?} against {b:?} after step {k}"
+                    );
+                }
+                assert!(r.1 == serial.1, "{rows} rows, {size} processes, rank {rank}: points");
+            }
+        }
     }
 }

@@ -907,11 +907,14 @@ fn run_continuum(cfg: Config, out: Option<&Path>, resume: Option<&Path>) -> Resu
         start = 0;
     }
     let dt = model.dt_ps;
+    // with several processes they share the points and nodes (docs/parallel.md)
+    let shared = comm.size() > 1 && model.share_among(comm.clone());
     let every = ((cfg.output.every_ps / dt).round() as u64).max(1);
     let dump_every = (cfg.output.dump_every_ps / dt).round() as u64;
     let checkpoint_every = (cfg.output.checkpoint_every_ps / dt).round() as u64;
     let write_frame =
-        |model: &crate::continuum::ContinuumModel, step: u64, frames: &mut Vec<(f64, String)>| -> Result<()> {
+        |model: &mut crate::continuum::ContinuumModel, step: u64, frames: &mut Vec<(f64, String)>| -> Result<()> {
+            model.solver.synchronize_points();
             let name = format!("points_{step:06}.vtu");
             model.write_points(&dir.join(&name))?;
             frames.push((step as f64 * dt, name));
@@ -942,7 +945,7 @@ fn run_continuum(cfg: Config, out: Option<&Path>, resume: Option<&Path>) -> Resu
         Ok(())
     };
     if start == 0 {
-        write_frame(&model, 0, &mut frames)?;
+        write_frame(&mut model, 0, &mut frames)?;
         write_dd(&model, &mut dd_csv, 0, true, &mut dd_frames)?;
     }
     let mut progress = Progress::new(steps, tty);
@@ -963,6 +966,7 @@ fn run_continuum(cfg: Config, out: Option<&Path>, resume: Option<&Path>) -> Resu
                 c.flush()?;
             }
             let files = crate::checkpointing::file_lengths(&dir, &names)?;
+            model.solver.synchronize_points();
             let st = ContinuumRunState { model, step: s - 1, residual_depth, mean, curve, frames, dd_frames, files };
             let saved = crate::checkpointing::save(&dir, cfg_hash, s - 1, &st);
             ContinuumRunState { model, residual_depth, mean, curve, frames, dd_frames, .. } = st;
@@ -984,7 +988,7 @@ fn run_continuum(cfg: Config, out: Option<&Path>, resume: Option<&Path>) -> Resu
             let mean_nn = mean.take() * EV_PER_A_TO_NN;
             let per_length = load.y * EV_PER_A2_TO_N_PER_M / model.thickness_a;
             load_csv.row(&[s as f64, time, depth, load_nn, per_length, load.x * EV_PER_A_TO_NN, mean_nn])?;
-            let (ke, se) = (model.solver.points.kinetic_energy(), model.solver.strain_energy());
+            let (ke, se) = (model.solver.points_kinetic_energy(), model.solver.points_strain_energy());
             thermo.row(&[s as f64, time, ke, se, ke + se])?;
             load_csv.flush()?;
             thermo.flush()?;
@@ -1005,7 +1009,7 @@ fn run_continuum(cfg: Config, out: Option<&Path>, resume: Option<&Path>) -> Resu
             write_dd(&model, &mut dd_csv, s, frame, &mut dd_frames)?;
         }
         if frame {
-            write_frame(&model, s, &mut frames)?;
+            write_frame(&mut model, s, &mut frames)?;
         }
     }
     progress.finish();
@@ -1035,6 +1039,7 @@ fn run_continuum(cfg: Config, out: Option<&Path>, resume: Option<&Path>) -> Resu
         "wall_time_s": wall.elapsed().as_secs_f64(),
         "threads": rayon::current_num_threads(),
         "processes": comm.size(),
+        "continuum_shared": shared,
     });
     nanoindent_io::write_atomic(&dir.join("summary.json"), serde_json::to_string_pretty(&summary)?.as_bytes())?;
     nanoindent_io::plot::line_plot(
