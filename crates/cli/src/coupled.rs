@@ -691,7 +691,10 @@ impl Coupling {
     pub fn share_continuum(&mut self, comm: std::sync::Arc<dyn nanoindent_core::comm::Comm>) -> bool {
         self.fit.bounds.clear();
         self.comm = (comm.size() > 1).then(|| comm.clone());
-        let shared = self.solver.share_among(comm);
+        // (a cut that counts the stripe before each process's own evens the continuum's work
+        // but not the step's: rank 0 has more of the handshake's atom work, and the paper-size
+        // model ran 1.04× slower with it, docs/performance.md)
+        let shared = self.solver.share_among(comm, false);
         if shared && let Some(dd) = &self.dd {
             let fixed = dd.superposition.fixed_node_flags(&self.solver);
             self.solver.hand_over_nodes(&fixed);

@@ -105,32 +105,72 @@ pub struct ContinuumShare {
 pub(crate) const INTERFACE_POINT_WORK: f64 = 3.0;
 
 /// The heights (Å) where the shares of `size` ranks meet, rank r taking what lies between the
-/// (r−1)th and the rth: `items` (height, work) cut into runs of about equal work in order of
-/// height, each cut half-way between the items it falls between.
-fn common_cuts(mut items: Vec<(f64, f64)>, size: usize) -> Vec<f64> {
-    items.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let total: f64 = items.iter().map(|i| i.1).sum();
-    let mut cuts = Vec::with_capacity(size.saturating_sub(1));
-    let (mut done, mut i) = (0.0, 0);
-    for r in 1..size {
-        let target = total * r as f64 / size as f64;
-        while i < items.len() && done + items[i].1 <= target {
-            done += items[i].1;
-            i += 1;
-        }
-        // (the item the target falls in goes to the side it is mostly on)
-        if i < items.len() && target - done > 0.5 * items[i].1 {
-            done += items[i].1;
-            i += 1;
-        }
-        let at = match (i.checked_sub(1).map(|k| items[k].0), items.get(i).map(|t| t.0)) {
-            (Some(a), Some(b)) => 0.5 * (a + b),
-            (None, _) => f64::NEG_INFINITY,
-            (_, None) => f64::INFINITY,
-        };
-        cuts.push(at);
+/// (r−1)th and the rth cut: `items` (height, work) in any order, and for each level that is cut
+/// its stripes' (middle height, work) in order of height. Besides its own items a rank computes,
+/// on every level where it owns a stripe, the stripe just before its first one; the cuts,
+/// half-way between items of different heights, make the largest such work as small as a fill
+/// from the bottom finds it (a bisection over the largest work allowed). A rank beyond the work
+/// gets none.
+fn common_cuts(mut items: Vec<(f64, f64)>, stripes: &[Vec<(f64, f64)>], size: usize) -> Vec<f64> {
+    if size < 2 {
+        return Vec::new();
     }
-    cuts
+    items.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut groups: Vec<(f64, f64)> = Vec::new();
+    for (h, w) in items {
+        match groups.last_mut() {
+            Some(g) if g.0 == h => g.1 += w,
+            _ => groups.push((h, w)),
+        }
+    }
+    let n = groups.len();
+    // cut i (0 ..= n) lies just below group i
+    let at = |i: usize| match i {
+        0 => f64::NEG_INFINITY,
+        i if i == n => f64::INFINITY,
+        i => 0.5 * (groups[i - 1].0 + groups[i].0),
+    };
+    let mut prefix = vec![0.0; n + 1];
+    for (i, g) in groups.iter().enumerate() {
+        prefix[i + 1] = prefix[i] + g.1;
+    }
+    // the work of the rank between cuts lo and hi
+    let work = |lo: usize, hi: usize| {
+        let mut w = prefix[hi] - prefix[lo];
+        if lo > 0 {
+            let (a, b) = (at(lo), at(hi));
+            for level in stripes {
+                let first = level.partition_point(|s| s.0 < a);
+                if first > 0 && first < level.len() && level[first].0 < b {
+                    w += level[first - 1].1;
+                }
+            }
+        }
+        w
+    };
+    let fill = |limit: f64| -> Option<Vec<usize>> {
+        let (mut cuts, mut lo) = (Vec::with_capacity(size - 1), 0);
+        for _ in 1..size {
+            let mut hi = lo;
+            while hi < n && work(lo, hi + 1) <= limit {
+                hi += 1;
+            }
+            cuts.push(hi);
+            lo = hi;
+        }
+        (work(lo, n) <= limit).then_some(cuts)
+    };
+    let total = prefix[n];
+    let (mut low, mut high) = (total / size as f64, total);
+    for _ in 0..60 {
+        let mid = 0.5 * (low + high);
+        if fill(mid).is_some() {
+            high = mid;
+        } else {
+            low = mid;
+        }
+    }
+    fill(high).expect("all the work on one rank fits").into_iter().map(at).collect()
 }
 
 /// Height (Å) of the middle of stripe `s` of `n` of a level of shape `shape` (the last stripe
@@ -146,7 +186,8 @@ impl ContinuumShare {
     /// (`cuttable[k]` false for a level every process runs whole), with `work[k][s]` points in
     /// stripe s of level k, `interface_y` the heights (Å) of the points at level interfaces, and
     /// `points` points. Every level is cut at the same heights (where the work of all, stripes
-    /// and interface points, is balanced), so that an interface point's nodes on the levels
+    /// and interface points, is balanced, with the stripe before a process's own on each level
+    /// counted if `count_stripe_before`), so that an interface point's nodes on the levels
     /// around it mostly have one owner.
     pub(crate) fn new(
         comm: Arc<dyn Comm>,
@@ -155,14 +196,19 @@ impl ContinuumShare {
         work: &[Vec<usize>],
         interface_y: &[f64],
         points: usize,
+        count_stripe_before: bool,
     ) -> Self {
         let (rank, size) = (comm.rank(), comm.size());
         let cut_here = |k: usize| cuttable[k] && work[k].len() >= 2;
+        let stripes: Vec<Vec<(f64, f64)>> = (0..levels.len())
+            .filter(|&k| cut_here(k))
+            .map(|k| {
+                (0..work[k].len()).map(|s| (stripe_middle(&levels[k], s, work[k].len()), work[k][s] as f64)).collect()
+            })
+            .collect();
         let mut items: Vec<(f64, f64)> = interface_y.iter().map(|&y| (y, INTERFACE_POINT_WORK)).collect();
-        for (k, w) in work.iter().enumerate().filter(|&(k, _)| cut_here(k)) {
-            items.extend(w.iter().enumerate().map(|(s, &c)| (stripe_middle(&levels[k], s, w.len()), c as f64)));
-        }
-        let cuts = common_cuts(items, size);
+        items.extend(stripes.iter().flatten().copied());
+        let cuts = common_cuts(items, if count_stripe_before { &stripes } else { &[] }, size);
         let mut bounds = Vec::new();
         let (mut bucket_stripe, mut computes_bucket, mut bucket_ranks) = (Vec::new(), Vec::new(), Vec::new());
         let (mut node_owner, mut halo) = (Vec::new(), Vec::new());
@@ -564,13 +610,35 @@ mod tests {
     #[test]
     fn the_common_cuts_balance_the_work_in_order_of_height() {
         let items: Vec<(f64, f64)> = (0..10).map(|k| (k as f64, 1.0)).collect();
-        assert_eq!(common_cuts(items.clone(), 2), [4.5]);
-        // in any order; an item the target falls in goes to the side it is mostly on
-        assert_eq!(common_cuts(items.iter().rev().copied().collect(), 3), [2.5, 6.5]);
-        // a heavy item is not split
-        assert_eq!(common_cuts(vec![(0.0, 1.0), (1.0, 1.0), (2.0, 8.0)], 2), [1.5]);
+        assert_eq!(common_cuts(items.clone(), &[], 2), [4.5]);
+        // in any order; the largest share as small as it can be (4 of 10 for 3 ranks)
+        assert_eq!(common_cuts(items.iter().rev().copied().collect(), &[], 3), [3.5, 7.5]);
+        // a heavy item is not split, nor are items of one height
+        assert_eq!(common_cuts(vec![(0.0, 1.0), (1.0, 1.0), (2.0, 8.0)], &[], 2), [1.5]);
+        assert_eq!(common_cuts(vec![(0.0, 3.0), (1.0, 1.0), (1.0, 1.0), (2.0, 1.0)], &[], 2), [0.5]);
         // ranks beyond the work get none
-        assert_eq!(common_cuts(vec![(1.0, 1.0)], 3), [f64::NEG_INFINITY, f64::INFINITY]);
+        assert_eq!(common_cuts(vec![(1.0, 1.0)], &[], 3), [f64::INFINITY, f64::INFINITY]);
+    }
+
+    #[test]
+    fn the_common_cuts_count_the_stripe_before_a_ranks_first_one() {
+        // two levels of ten stripes of 10 points each, the coarse one's stripes at 0, 10, … 90,
+        // the fine one's at 40.5, 41.5, … 49.5; rank 1 also computes the stripe below its
+        // first one on each level it owns stripes of
+        let coarse: Vec<(f64, f64)> = (0..10).map(|s| (10.0 * s as f64, 10.0)).collect();
+        let fine: Vec<(f64, f64)> = (0..10).map(|s| (40.5 + s as f64, 10.0)).collect();
+        let stripes = vec![coarse, fine];
+        let items: Vec<(f64, f64)> = stripes.iter().flatten().copied().collect();
+        let cuts = common_cuts(items.clone(), &stripes, 2);
+        // an even split of the 200 points (at 45) would give rank 1 its 100 and the two stripes
+        // before them, 120: the cut moves up a fine stripe, to 46, where rank 0 has 110 and rank 1
+        // 90 + 20
+        let share = |lo: f64, hi: f64| items.iter().filter(|i| i.0 >= lo && i.0 < hi).map(|i| i.1).sum::<f64>();
+        let (below, above) = (share(f64::NEG_INFINITY, cuts[0]), share(cuts[0], f64::INFINITY));
+        assert!(below > above, "the rank above the cut has less of its own: {below} and {above} at {cuts:?}");
+        assert_eq!((below, above, cuts[0]), (110.0, 90.0, 46.0));
+        // without the stripes named, the plain even split
+        assert_eq!(share(f64::NEG_INFINITY, common_cuts(items.clone(), &[], 2)[0]), 100.0);
     }
 
     #[test]
@@ -579,7 +647,7 @@ mod tests {
         let levels = [shape(0.0, 4.0), shape(16.0, 2.0), shape(16.0, 1.0)];
         let work = vec![vec![10; 4], vec![10; 4], vec![10; 4]];
         for (rank, comm) in nanoindent_core::comm::ThreadGroup::new(3).into_iter().enumerate() {
-            let share = ContinuumShare::new(Arc::new(comm), &levels, &[true, true, false], &work, &[], 0);
+            let share = ContinuumShare::new(Arc::new(comm), &levels, &[true, true, false], &work, &[], 0, false);
             let mut places: Vec<u32> = (0..share.bucket_stripe.len()).map(|b| share.place_of_bucket(b)).collect();
             places
                 .extend((0..3).flat_map(|lo| (lo..3).map(move |hi| (lo, hi))).map(|(lo, hi)| share.rank_range(lo, hi)));
@@ -602,11 +670,19 @@ mod tests {
         let levels = [shape(0.0, 4.0), shape(16.0, 2.0)];
         let work = vec![vec![10; 4], vec![10; 4]];
         let comm: Arc<dyn Comm> = Arc::new(nanoindent_core::comm::ThreadGroup::new(2).remove(0));
-        let share =
-            |interface_y: &[f64]| ContinuumShare::new(comm.clone(), &levels, &[true, true], &work, interface_y, 0);
+        let share = |interface_y: &[f64], before: bool| {
+            ContinuumShare::new(comm.clone(), &levels, &[true, true], &work, interface_y, 0, before)
+        };
         // the halves meet at 31 Å: two stripes of each level below, two above
-        assert_eq!(share(&[]).bounds, [vec![0, 2, 4], vec![0, 2, 4]]);
-        // interface points high up move the cut up, to 36.5 Å, past a fine stripe
-        assert_eq!(share(&[50.0; 10]).bounds, [vec![0, 2, 4], vec![0, 3, 4]]);
+        assert_eq!(share(&[], false).bounds, [vec![0, 2, 4], vec![0, 2, 4]]);
+        // interface points high up (30 units at 50 Å) move the cut up, to 40.5 Å, past a stripe
+        // of each level (60 against 50)
+        assert_eq!(share(&[50.0; 10], false).bounds, [vec![0, 3, 4], vec![0, 3, 4]]);
+        // counting the stripe before its own, which rank 1 computes on both levels (at 22 and 27
+        // Å), moves the first cut up to 36.5 Å, where each has 50
+        assert_eq!(share(&[], true).bounds, [vec![0, 2, 4], vec![0, 3, 4]]);
+        // and the second to 46 Å (70 against 40 and a coarse stripe before them; the fine level
+        // is then rank 0's alone)
+        assert_eq!(share(&[50.0; 10], true).bounds, [vec![0, 3, 4], vec![0, 4, 4]]);
     }
 }

@@ -1262,8 +1262,10 @@ impl Solver {
     /// the work) when it cannot: with one process, or another scheme than MUSL. With the nodal
     /// stresses tracked, each process maps those of the points it computes, and
     /// [`Solver::stresses_at`] reads them from the nodes' owners; a rigid indenter's force comes
-    /// from the contact nodes' owners.
-    pub fn share_among(&mut self, comm: std::sync::Arc<dyn Comm>) -> bool {
+    /// from the contact nodes' owners. With `count_stripe_before` the levels are cut where the
+    /// largest work of a process is smallest with the stripe before its own on each level
+    /// counted (which it computes too); otherwise where its own stripes' work is balanced.
+    pub fn share_among(&mut self, comm: std::sync::Arc<dyn Comm>, count_stripe_before: bool) -> bool {
         self.share = None;
         if comm.size() < 2 || self.scheme != Scheme::Musl {
             return false;
@@ -1279,7 +1281,8 @@ impl Solver {
         }
         let levels: Vec<_> = self.grid.levels.iter().map(|l| l.shape).collect();
         let interface_y: Vec<f64> = self.irregular.points.iter().map(|&p| self.points.x[p as usize].y).collect();
-        let mut share = ContinuumShare::new(comm, &levels, &cuttable, &work, &interface_y, self.points.len());
+        let mut share =
+            ContinuumShare::new(comm, &levels, &cuttable, &work, &interface_y, self.points.len(), count_stripe_before);
         share.hand_over_too(&self.interface_nodes(Some(&share)));
         // (the points at level interfaces run where their places say from the first step)
         for &p in &self.irregular.points {

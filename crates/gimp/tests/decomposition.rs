@@ -71,7 +71,7 @@ fn flags(s: &Solver, nodes: &[u32]) -> Vec<bool> {
 fn run(comm: Option<Arc<dyn Comm>>, steps: usize, rows: usize, k: usize) -> Outcome {
     let mut s = block_with_rows_above(rows);
     if let Some(c) = comm {
-        assert!(s.share_among(c), "the block can be shared");
+        assert!(s.share_among(c, false), "the block can be shared");
     }
     let read = read_nodes(&s, k);
     let read_flags = flags(&s, &read);
@@ -171,7 +171,7 @@ fn node_values_go_from_their_owners_to_all() {
                 sc.spawn(move || {
                     let mut s = swirling_block();
                     let rank = c.rank() as f64;
-                    assert!(s.share_among(Arc::new(c)));
+                    assert!(s.share_among(Arc::new(c), false));
                     // every process starts from its own numbers; the owners' reach all
                     let mut values = vec![Vec2::splat(rank); s.grid.node_count()];
                     let nodes: Vec<u32> = (0..s.grid.node_count() as u32).filter(|n| n % 5 == 2).collect();
@@ -196,7 +196,7 @@ fn run_with_stresses(comm: Option<Arc<dyn Comm>>, steps: usize, edit_at: usize) 
     let mut s = swirling_block();
     s.track_nodal_stress = true;
     if let Some(c) = comm {
-        assert!(s.share_among(c), "the block can be shared with its nodal stresses tracked");
+        assert!(s.share_among(c, false), "the block can be shared with its nodal stresses tracked");
     }
     // (inside, across the level interfaces and beyond the block's edges)
     let places: Vec<Vec2> =
@@ -250,7 +250,7 @@ fn shared_stresses_at_places_and_edited_points_are_the_bits_of_one_process() {
 fn masses_up_top(comm: Option<Arc<dyn Comm>>, steps: usize, hand_over: bool) -> Vec<Vec<f64>> {
     let mut s = block_with_rows_above(14);
     if let Some(c) = comm {
-        assert!(s.share_among(c));
+        assert!(s.share_among(c, false));
     }
     let nodes: Vec<usize> = (0..s.grid.node_count()).step_by(3).filter(|&n| s.grid.node_position(n).y > 70.0).collect();
     assert!(nodes.len() > 20, "nodes up top: {}", nodes.len());
@@ -293,7 +293,7 @@ fn nodes_handed_over_have_their_masses_on_every_process() {
 fn indented(comm: Option<Arc<dyn Comm>>, steps: usize, rows: usize) -> (Vec<[f64; 2]>, Vec<Vec<f64>>) {
     let mut s = block_with_rows_above(rows);
     if let Some(c) = comm {
-        assert!(s.share_among(c), "the block can be shared with an indenter");
+        assert!(s.share_among(c, true), "the block can be shared with an indenter");
     }
     let dt = 0.4 * s.stable_dt();
     let velocity = Vec2::new(0.0, -20.0);
