@@ -145,25 +145,34 @@ const SHARED_CONTINUUM: [&str; 10] = [
     "output.snapshots=false",
 ];
 
-#[test]
-fn processes_sharing_the_continuum_write_the_files_of_one_and_their_checkpoint_restarts_serially() {
+/// The summary of the run in `out`.
+fn summary(out: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap()
+}
+
+/// `args` (a `run` without `--out`) serially, then on 2 and 3 processes, each sharing the
+/// continuum: `files` and the serial run's point frames (at least `frames`) are byte-equal
+/// every time, and the 2-process run's last checkpoint, resumed by one process, writes them
+/// again; `check` looks at the serial run's folder first. `tag` names the folders.
+fn shared_runs_write_the_files_of_one(tag: &str, args: &[&str], files: &[&str], frames: usize, check: fn(&Path)) {
     let run = |out: &Path, ranks: usize| {
-        let mut args = vec!["run", "--out", out.to_str().unwrap()];
-        args.extend(SHARED_CONTINUUM);
-        nanoindent(ranks, &args, None);
-        let s: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
-        assert_eq!(s["continuum_shared"], ranks > 1, "{ranks} processes: whether the continuum was shared");
+        let mut a = args.to_vec();
+        a.extend(["--out", out.to_str().unwrap()]);
+        nanoindent(ranks, &a, None);
+        assert_eq!(summary(out)["continuum_shared"], ranks > 1, "{ranks} processes: whether the continuum was shared");
     };
-    let serial = tmp("shared-serial");
+    let serial = tmp(&format!("{tag}-serial"));
     run(&serial, 0);
-    let mut files = vec!["load_depth.csv".to_string(), "thermo.csv".to_string(), "atoms.lammpstrj".to_string()];
+    check(&serial);
+    let mut files: Vec<String> = files.iter().map(|f| f.to_string()).collect();
+    let known = files.len();
     files.extend(
         std::fs::read_dir(&serial)
             .unwrap()
             .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
             .filter(|n| n.starts_with("points_")),
     );
-    assert!(files.len() > 5, "point frames: {files:?}");
+    assert!(files.len() >= known + frames, "point frames: {files:?}");
     let same = |dir: &Path, what: &str| {
         for f in &files {
             assert!(
@@ -173,20 +182,32 @@ fn processes_sharing_the_continuum_write_the_files_of_one_and_their_checkpoint_r
         }
     };
     for ranks in [2, 3] {
-        let out = tmp(&format!("shared{ranks}"));
+        let out = tmp(&format!("{tag}{ranks}"));
         run(&out, ranks);
         same(&out, &format!("{ranks} processes"));
         if ranks == 2 {
-            // its last checkpoint, resumed by one process, writes the same files again
             nanoindent(0, &["run", "--resume", out.to_str().unwrap()], None);
-            let s: serde_json::Value =
-                serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
-            assert!(s["resumed_at_step"].as_u64().unwrap() > 0);
+            assert!(summary(&out)["resumed_at_step"].as_u64().unwrap() > 0);
             same(&out, "2 processes resumed serially");
         }
         std::fs::remove_dir_all(&out).ok();
     }
     std::fs::remove_dir_all(&serial).ok();
+}
+
+#[test]
+fn processes_sharing_the_continuum_write_the_files_of_one_and_their_checkpoint_restarts_serially() {
+    let mut args = vec!["run"];
+    args.extend(SHARED_CONTINUUM);
+    let files = ["load_depth.csv", "thermo.csv", "atoms.lammpstrj"];
+    shared_runs_write_the_files_of_one("shared", &args, &files, 3, |_| {});
+}
+
+/// The indenter of the run in `out` pushed with more than 0.1 nN at more than five output rows.
+fn pushed(out: &Path) {
+    let load = std::fs::read_to_string(out.join("load_depth.csv")).unwrap();
+    let rows = load.lines().skip(1).filter(|l| l.split(',').nth(3).unwrap().parse::<f64>().unwrap() > 0.1).count();
+    assert!(rows > 5, "the indenter must push: {rows} rows over 0.1 nN");
 }
 
 /// A scenario file of the project.
@@ -198,7 +219,9 @@ fn scenario(name: &str) -> String {
 fn a_continuum_only_run_shared_among_processes_writes_the_files_of_one_and_restarts_serially() {
     // the paper's workpiece as a four-level continuum (51,840 points) under a cylinder, to 3 Å
     let cfg = scenario("check_gimp_vs_md.toml");
-    let sets = [
+    let args = [
+        "run",
+        cfg.as_str(),
         "--set",
         "method=\"gimp\"",
         "--set",
@@ -208,48 +231,7 @@ fn a_continuum_only_run_shared_among_processes_writes_the_files_of_one_and_resta
         "--set",
         "output.checkpoint_every_ps=1",
     ];
-    let run = |out: &Path, ranks: usize| {
-        let mut args = vec!["run", cfg.as_str(), "--out", out.to_str().unwrap()];
-        args.extend(sets);
-        nanoindent(ranks, &args, None);
-        let s: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
-        assert_eq!(s["continuum_shared"], ranks > 1, "{ranks} processes: whether the continuum was shared");
-    };
-    let serial = tmp("gimp-serial");
-    run(&serial, 0);
-    let mut files = vec!["load_depth.csv".to_string(), "thermo.csv".to_string()];
-    files.extend(
-        std::fs::read_dir(&serial)
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
-            .filter(|n| n.starts_with("points_")),
-    );
-    assert!(files.len() > 4, "point frames: {files:?}");
-    let load = std::fs::read_to_string(serial.join("load_depth.csv")).unwrap();
-    let pushed = load.lines().skip(1).filter(|l| l.split(',').nth(3).unwrap().parse::<f64>().unwrap() > 0.1).count();
-    assert!(pushed > 5, "the indenter must push: {pushed} rows over 0.1 nN");
-    let same = |dir: &Path, what: &str| {
-        for f in &files {
-            assert!(
-                std::fs::read(dir.join(f)).unwrap() == std::fs::read(serial.join(f)).unwrap(),
-                "{what}: {f} differs"
-            );
-        }
-    };
-    for ranks in [2, 3] {
-        let out = tmp(&format!("gimp{ranks}"));
-        run(&out, ranks);
-        same(&out, &format!("{ranks} processes"));
-        if ranks == 2 {
-            nanoindent(0, &["run", "--resume", out.to_str().unwrap()], None);
-            let s: serde_json::Value =
-                serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
-            assert!(s["resumed_at_step"].as_u64().unwrap() > 0);
-            same(&out, "2 processes resumed serially");
-        }
-        std::fs::remove_dir_all(&out).ok();
-    }
-    std::fs::remove_dir_all(&serial).ok();
+    shared_runs_write_the_files_of_one("gimp", &args, &["load_depth.csv", "thermo.csv"], 3, pushed);
     // with discrete dislocations each process runs all of the continuum, to the same numbers
     let dd = scenario("dd_continuum_indent.toml");
     let short = ["--set", "indenter.stages=[{velocity_m_per_s=72.0, to_depth_nm=0.4}]"];
@@ -259,8 +241,8 @@ fn a_continuum_only_run_shared_among_processes_writes_the_files_of_one_and_resta
         args.extend(short);
         nanoindent(ranks, &args, None);
     }
-    let s: serde_json::Value = serde_json::from_slice(&std::fs::read(two.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(s["continuum_shared"], false);
+    assert_eq!(summary(&two)["continuum_shared"], false);
+    pushed(&one);
     for f in ["load_depth.csv", "thermo.csv", "dislocations.csv"] {
         assert!(
             std::fs::read(one.join(f)).unwrap() == std::fs::read(two.join(f)).unwrap(),

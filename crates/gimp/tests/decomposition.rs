@@ -112,11 +112,15 @@ fn every_point(s: &mut Solver) -> Vec<Vec<f64>> {
 }
 
 fn on_processes(size: usize, steps: usize, rows: usize, k: usize) -> Vec<Outcome> {
+    on_threads(size, |c| run(Some(c), steps, rows, k))
+}
+
+/// `work` on each of `size` processes played by threads, its results in rank order.
+fn on_threads<T: Send>(size: usize, work: impl Fn(Arc<dyn Comm>) -> T + Sync) -> Vec<T> {
+    let work = &work;
     std::thread::scope(|sc| {
-        let handles: Vec<_> = ThreadGroup::new(size)
-            .into_iter()
-            .map(|c| sc.spawn(move || run(Some(Arc::new(c) as Arc<dyn Comm>), steps, rows, k)))
-            .collect();
+        let handles: Vec<_> =
+            ThreadGroup::new(size).into_iter().map(|c| sc.spawn(move || work(Arc::new(c) as Arc<dyn Comm>))).collect();
         handles.into_iter().map(|h| h.join().unwrap()).collect()
     })
 }
@@ -228,13 +232,7 @@ fn shared_stresses_at_places_and_edited_points_are_the_bits_of_one_process() {
     let nonzero = serial.1.last().unwrap().iter().filter(|v| v.abs() > 1e-6).count();
     assert!(nonzero > 500, "the places must see stress: {nonzero} nonzero components");
     for size in [2, 3] {
-        let parts: Vec<_> = std::thread::scope(|sc| {
-            let handles: Vec<_> = ThreadGroup::new(size)
-                .into_iter()
-                .map(|c| sc.spawn(move || run_with_stresses(Some(Arc::new(c) as Arc<dyn Comm>), steps, edit_at)))
-                .collect();
-            handles.into_iter().map(|h| h.join().unwrap()).collect()
-        });
+        let parts = on_threads(size, |c| run_with_stresses(Some(c), steps, edit_at));
         for (rank, r) in parts.iter().enumerate() {
             for (k, (a, b)) in r.1.iter().zip(&serial.1).enumerate() {
                 assert!(a == b, "{size} processes, rank {rank}: stresses at the places after step {k}");
@@ -321,13 +319,7 @@ fn an_indenter_on_a_shared_grid_feels_the_force_of_one_process() {
         let pushing = serial.0.iter().filter(|f| f[1].abs() > 1e-3).count();
         assert!(pushing > steps / 2, "the indenter must push in most steps: {pushing} of {steps}");
         for size in [2, 3] {
-            let parts: Vec<_> = std::thread::scope(|sc| {
-                let handles: Vec<_> = ThreadGroup::new(size)
-                    .into_iter()
-                    .map(|c| sc.spawn(move || indented(Some(Arc::new(c) as Arc<dyn Comm>), steps, rows)))
-                    .collect();
-                handles.into_iter().map(|h| h.join().unwrap()).collect()
-            });
+            let parts = on_threads(size, |c| indented(Some(c), steps, rows));
             for (rank, r) in parts.iter().enumerate() {
                 for (k, (a, b)) in r.0.iter().zip(&serial.0).enumerate() {
                     assert!(
