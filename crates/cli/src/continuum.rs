@@ -64,8 +64,8 @@ pub struct DdModel {
 
 impl DdModel {
     /// The run log's line on the continuum's sources, if there are any: their strengths and the
-    /// spacing μb/(2π(1−ν)τ_nuc) of the dipoles they emit, with a warning where half of it
-    /// exceeds half the body's smaller side (members born beyond the surface leave at once).
+    /// spacing μb/(2π(1−ν)τ_nuc) of the dipoles they emit, with a warning where the widest
+    /// exceeds the body's smaller side (members born beyond the surface leave at once).
     pub fn sources_line(&self) -> Option<String> {
         let sources = &self.set.sources;
         if sources.is_empty() {
