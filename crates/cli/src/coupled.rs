@@ -285,9 +285,9 @@ pub fn build(cfg: &Config) -> Result<(MdModel, Derived)> {
     // region; a source emits no dislocation into the MD region or its border, where a gliding
     // one is held (`HOLD_CELLS`)
     if let Some(dd) = dd.as_mut() {
-        let margin = Vec2::splat(HOLD_CELLS * solver.grid.finest_h());
-        dd.body.no_birth = Some([lo - margin, hi + margin]);
-        dd.set.sources.retain(|s| zones.depth(s.x) < -margin.x);
+        let margin_a = HOLD_CELLS * solver.grid.finest_h();
+        dd.body.no_birth = Some([lo - Vec2::splat(margin_a), hi + Vec2::splat(margin_a)]);
+        dd.set.sources.retain(|s| zones.depth(s.x) < -margin_a);
         dd.set.obstacles.retain(|o| zones.zone(o.x) == Zone::Continuum);
         if dd.set.list.iter().any(|d| zones.depth(d.x) > -geo.r0_a) {
             anyhow::bail!("[[dislocations.initial]]: a discrete dislocation starts in the MD region or at its border");

@@ -1436,7 +1436,11 @@ impl Solver {
         let Some(mut share) = self.share.take() else { return self.strain_energy() };
         let send = share.owned_points();
         let counts = share.point_counts(send.len());
-        let mut e: Vec<f64> = (0..self.points.len()).map(|k| self.point_strain_energy(k)).collect();
+        // (each point's energy from the one process that holds it: its own, the others' received)
+        let mut e = vec![0.0; self.points.len()];
+        for &p in &send {
+            e[p as usize] = self.point_strain_energy(p as usize);
+        }
         share.gather_points(&send, &counts, 1, |p, out| out.push(e[p]));
         for (p, d) in share.scattered_points(1) {
             e[p] = d[0];
